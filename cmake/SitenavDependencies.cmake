@@ -1,0 +1,21 @@
+# Every third-party dependency of SiteNav, found once here (Debian 12 packages; see tools/setup).
+find_package(Threads REQUIRED)
+find_package(Protobuf 3.21 REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(absl CONFIG REQUIRED)
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(octomap CONFIG REQUIRED)
+find_package(Bullet REQUIRED)
+find_package(CURL REQUIRED)
+find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+if(SITENAV_BUILD_TESTS)
+  find_package(GTest CONFIG REQUIRED)
+endif()
+
+find_program(SITENAV_PROTOC protoc REQUIRED)
+find_program(SITENAV_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+find_path(SITENAV_GRPC_PROTO_DIR grpc/health/v1/health.proto
+          PATHS /usr/share/grpc-proto REQUIRED
+          DOC "Folder holding grpc/health/v1/health.proto (Debian package grpc-proto)")

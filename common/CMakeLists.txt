@@ -1,0 +1,44 @@
+# What every SiteNav service and client shares.
+
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE SITENAV_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT SITENAV_GIT_REVISION)
+  set(SITENAV_GIT_REVISION unknown)
+endif()
+
+# Status helpers, logs, configuration, transport and the client channel factory: for servers and clients.
+sitenav_library(sitenav_common
+  SOURCES status.cc log.cc config.cc transport.cc client.cc
+  DEPS sitenav_proto absl::status absl::statusor absl::strings absl::time absl::flags absl::flags_parse
+       absl::flags_reflection absl::flags_usage gRPC::grpc++
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+target_compile_definitions(sitenav_common PRIVATE SITENAV_SOURCE_ROOT="${PROJECT_SOURCE_DIR}/")
+
+# The server runtime: health, reflection, Diagnostics, metrics, drain. Server binaries only (it links
+# gRPC's reflection, which clashes with the client-side reflection descriptors).
+sitenav_library(sitenav_service_runtime
+  SOURCES service_runtime.cc metrics.cc health_service.cc diagnostics_service.cc
+  DEPS sitenav_common sitenav_health_proto prometheus-cpp::pull prometheus-cpp::core
+  PRIVATE_DEPS gRPC::grpc++_reflection)
+target_compile_definitions(sitenav_service_runtime PRIVATE SITENAV_VERSION="${PROJECT_VERSION}"
+                           SITENAV_GIT_REVISION="${SITENAV_GIT_REVISION}")
+
+# Eigen <-> geometry messages.
+sitenav_library(sitenav_geometry_proto SOURCES geometry_proto.cc DEPS sitenav_proto sitenav_common Eigen3::Eigen)
+
+# OpenCV <-> image messages.
+sitenav_library(sitenav_image_proto SOURCES image_proto.cc DEPS sitenav_proto sitenav_common
+                PRIVATE_DEPS opencv_core opencv_imgproc opencv_imgcodecs)
+
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(common_status_test SOURCES status_test.cc DEPS sitenav_common)
+  sitenav_test(common_config_test SOURCES config_test.cc DEPS sitenav_common)
+  sitenav_test(common_log_test SOURCES log_test.cc DEPS sitenav_common nlohmann_json::nlohmann_json)
+  sitenav_test(common_client_test SOURCES client_test.cc DEPS sitenav_common sitenav_test_proto nlohmann_json::nlohmann_json)
+  sitenav_test(common_service_runtime_test SOURCES service_runtime_test.cc DEPS sitenav_service_runtime)
+  sitenav_test(common_health_service_test SOURCES health_service_test.cc DEPS sitenav_service_runtime)
+  sitenav_test(common_metrics_test SOURCES metrics_test.cc DEPS sitenav_service_runtime sitenav_test_proto sitenav_test_support)
+  sitenav_test(common_transport_test SOURCES transport_test.cc DEPS sitenav_common sitenav_test_proto LABELS tls)
+  sitenav_test(common_geometry_proto_test SOURCES geometry_proto_test.cc DEPS sitenav_geometry_proto)
+  sitenav_test(common_image_proto_test SOURCES image_proto_test.cc DEPS sitenav_image_proto opencv_core opencv_imgcodecs)
+endif()

@@ -1,0 +1,26 @@
+# Tests that span more than one library: the test-only proto, contract tests of every service binary and
+# the native stack test. Unit tests live beside the code they test.
+
+sitenav_generate_protos(test_proto_srcs ${CMAKE_CURRENT_SOURCE_DIR}/proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/proto/sitenav/test/echo.proto)
+add_library(sitenav_test_proto STATIC ${test_proto_srcs})
+target_include_directories(sitenav_test_proto SYSTEM PUBLIC ${CMAKE_BINARY_DIR}/proto_gen)
+target_link_libraries(sitenav_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+
+# Helpers shared by tests.
+sitenav_library(sitenav_test_support SOURCES support/http_get.cc support/service_process.cc
+                DEPS sitenav_common CURL::libcurl PRIVATE_DEPS nlohmann_json::nlohmann_json)
+
+# One contract test program; ctest runs it once per service so failures name the service.
+sitenav_test(contract_test SOURCES contract_test.cc
+             DEPS sitenav_test_support sitenav_proto sitenav_health_proto sitenav_reflection_proto NO_CTEST)
+foreach(service orchestrator bim planner mapping vlm trigger sim)
+  add_test(NAME contract_${service} COMMAND contract_test --gtest_filter=*/ContractTest.*/${service})
+  set_tests_properties(contract_${service} PROPERTIES TIMEOUT 120 LABELS contract
+                       ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+endforeach()
+
+# The native stack: tools/stack up, sitenav health on all seven, tools/stack down.
+add_test(NAME stack_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stack_test.sh)
+set_tests_properties(stack_test PROPERTIES TIMEOUT 120 LABELS stack RUN_SERIAL TRUE
+                     ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The native stack end to end: `tools/stack up` brings all seven services to SERVING within 15 s,
+# `sitenav health` agrees, `tools/stack down` stops every one gracefully. Runs on ports offset by 3000
+# from the defaults and in its own run folder, so a stack a developer has running is left alone.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+bin=${SITENAV_BIN_DIR:-$root/build/bin}
+run=$(mktemp -d)
+export SITENAV_BIN_DIR=$bin SITENAV_RUN_DIR=$run SITENAV_STACK_PORT_OFFSET=3000 SITENAV_STACK_WAIT_S=15
+fail() { echo "stack_test: FAIL: $*" >&2; exit 1; }
+cleanup() { "$root/tools/stack" down >/dev/null 2>&1 || true; rm -rf "$run"; }
+trap cleanup EXIT
+
+start=$(date +%s%N)
+"$root/tools/stack" up || fail "tools/stack up"
+elapsed_ms=$(( ($(date +%s%N) - start) / 1000000 ))
+echo "stack_test: up in ${elapsed_ms} ms"
+[ "$elapsed_ms" -lt 15000 ] || fail "up took ${elapsed_ms} ms (limit 15000)"
+
+"$root/tools/stack" status || fail "tools/stack status"
+
+eval "$("$root/tools/stack" env)"
+out=$("$bin/sitenav" health) || fail "sitenav health: $out"
+echo "$out"
+[ "$(grep -c ' SERVING$' <<<"$out")" -eq 7 ] || fail "expected 7 SERVING lines"
+grep -q "127.0.0.1:53051" <<<"$out" || fail "sitenav health did not use the stack's addresses"
+
+"$root/tools/stack" logs bim | grep -q '"message":"ready"' || fail "no ready line in the bim log"
+
+"$root/tools/stack" down || fail "tools/stack down"
+for pidfile in "$run"/pids/*.pid; do
+  [ -e "$pidfile" ] && fail "pid file left behind: $pidfile"
+done
+if "$bin/sitenav" health --timeout_s=0.5 bim >/dev/null 2>&1; then fail "bim still answers after down"; fi
+echo "stack_test: passed"

@@ -1,0 +1,42 @@
+#include "tools/sitenav/commands.h"
+
+#include <cstdio>
+
+#include "common/config.h"
+#include "common/services.h"
+
+namespace sitenav::cli {
+
+const std::vector<Command>& Commands() {
+  static const auto* commands = new std::vector<Command>{
+      {"health", "check grpc.health.v1 of services; exit 1 unless all are SERVING", "[SERVICE|HOST:PORT ...]",
+       RunHealth},
+      {"services", "list the seven services with their binaries and default ports", "", RunServices},
+      {"info", "show a server's name, version, uptime and configuration (Diagnostics)", "SERVICE|HOST:PORT",
+       RunInfo},
+      {"ping", "measure round trips to a server (Diagnostics.Ping)", "SERVICE|HOST:PORT", RunPing},
+      {"reflect", "list the gRPC services a server offers (server reflection)", "SERVICE|HOST:PORT", RunReflect},
+  };
+  return *commands;
+}
+
+bool ResolveTargets(const std::vector<std::string>& args, std::vector<Target>* targets) {
+  targets->clear();
+  if (args.empty()) {
+    for (const ServiceSpec& spec : kServices) targets->push_back({std::string(spec.name), PeerAddress(spec.name)});
+    return true;
+  }
+  for (const std::string& arg : args) {
+    if (FindService(arg) != nullptr) {
+      targets->push_back({arg, PeerAddress(arg)});
+    } else if (arg.find(':') != std::string::npos) {
+      targets->push_back({arg, arg});
+    } else {
+      std::fprintf(stderr, "sitenav: '%s' is neither a service (sitenav services) nor host:port\n", arg.c_str());
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace sitenav::cli
