@@ -2,7 +2,7 @@
 
 # Warnings for the project's own code (generated code is compiled without them).
 function(sitenav_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
   if(SITENAV_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -24,3 +24,7 @@ endforeach()
 add_test(NAME stack_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stack_test.sh)
 set_tests_properties(stack_test PROPERTIES TIMEOUT 120 LABELS stack RUN_SERIAL TRUE
                      ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# Mutual TLS between the real binaries and the sitenav client.
+add_test(NAME tls_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tls_test.sh)
+set_tests_properties(tls_test PROPERTIES TIMEOUT 60 LABELS tls ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
