@@ -10,7 +10,7 @@ endif()
 sitenav_library(sitenav_common
   SOURCES status.cc log.cc config.cc transport.cc client.cc
   DEPS sitenav_proto absl::status absl::statusor absl::strings absl::time absl::flags absl::flags_parse
-       absl::flags_reflection absl::flags_usage gRPC::grpc++
+       absl::flags_reflection absl::flags_usage absl::flags_config gRPC::grpc++
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_compile_definitions(sitenav_common PRIVATE SITENAV_SOURCE_ROOT="${PROJECT_SOURCE_DIR}/")
 

@@ -6,6 +6,7 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/reflection.h"
 #include "absl/flags/usage.h"
+#include "absl/flags/usage_config.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
@@ -23,13 +24,16 @@ ABSL_FLAG(std::string, sim_addr, "127.0.0.1:50056", "Address of the simulator se
 namespace sitenav {
 namespace {
 
-// Flags of SiteNav itself, as opposed to those absl and gRPC libraries register.
-bool IsSitenavFlag(const absl::CommandLineFlag& flag) {
+// Whether `file` (as absl records where a flag is defined) is a SiteNav source file.
+bool IsSitenavFile(absl::string_view file) {
   // SITENAV_SOURCE_ROOT is the repository folder, defined by common/CMakeLists.txt. absl drops the
   // leading '/' of the file names it records, so compare without it.
   absl::string_view root = absl::StripPrefix(SITENAV_SOURCE_ROOT, "/");
-  return absl::StartsWith(absl::StripPrefix(flag.Filename(), "/"), root);
+  return absl::StartsWith(absl::StripPrefix(file, "/"), root);
 }
+
+// Flags of SiteNav itself, as opposed to those absl and gRPC libraries register.
+bool IsSitenavFlag(const absl::CommandLineFlag& flag) { return IsSitenavFile(flag.Filename()); }
 
 bool IsSecret(const std::string& name) {
   for (const char* word : {"key", "token", "secret", "password"}) {
@@ -63,6 +67,11 @@ std::vector<char*> ParseConfig(int argc, char** argv, std::string_view usage) {
   // absl allows one usage message per process; a second ParseConfig (tests) keeps the first.
   static const bool usage_set = [usage] {
     absl::SetProgramUsageMessage(std::string(usage));
+    // --help lists every SiteNav flag (absl's default shows only flags of a file named like the binary).
+    absl::FlagsUsageConfig help;
+    help.contains_help_flags = IsSitenavFile;
+    help.contains_helpshort_flags = IsSitenavFile;
+    absl::SetFlagsUsageConfig(help);
     return true;
   }();
   (void)usage_set;

@@ -98,7 +98,7 @@ ServiceRuntime::ServiceRuntime(std::string_view name, int argc, char** argv)
     std::exit(2);
   }
   InstallStopSignals();
-  std::string usage = absl::StrCat(spec_->binary, ": the SiteNav ", spec_->name, " service (", spec_->grpc_service,
+  std::string usage = absl::StrCat("the SiteNav ", spec_->name, " service (", spec_->grpc_service,
                                    ").\nEvery flag can also be set as SITENAV_<FLAG> in the environment.");
   std::vector<char*> positional = ParseConfig(argc, argv, usage);
   log::Level level = log::Level::kInfo;

@@ -64,7 +64,8 @@ COPY --from=builder /opt/sitenav/runtime-packages /tmp/runtime-packages
 RUN apt-get update -qq \
  && xargs -a /tmp/runtime-packages apt-get install -y -qq --no-install-recommends \
  && apt-get clean && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages
-RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/sitenav --no-create-home \
+RUN groupadd --system --gid 10001 sitenav \
+ && useradd --system --uid 10001 --gid sitenav --home-dir /var/lib/sitenav --no-create-home \
       --shell /usr/sbin/nologin sitenav \
  && install -d -o sitenav -g sitenav -m 750 /var/lib/sitenav
 COPY --from=builder /opt/sitenav/bin/ /usr/local/bin/

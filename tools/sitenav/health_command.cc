@@ -46,9 +46,11 @@ int RunHealth(const std::vector<std::string>& args) {
   const absl::Duration timeout = absl::Seconds(absl::GetFlag(FLAGS_timeout_s));
   const absl::Time give_up = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_s));
 
+  ChannelOptions options;
+  options.services = {"grpc.health.v1.Health"};
   std::vector<std::unique_ptr<grpc::health::v1::Health::Stub>> stubs;
   for (const Target& target : targets) {
-    auto channel = NewChannel(target.address, ChannelOptions{.services = {"grpc.health.v1.Health"}});
+    auto channel = NewChannel(target.address, options);
     if (!channel.ok()) {
       std::fprintf(stderr, "sitenav health: %s: %s\n", target.label.c_str(), channel.status().ToString().c_str());
       return 2;
