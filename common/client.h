@@ -39,6 +39,10 @@ struct ChannelOptions {
   double backoff_multiplier = 2.0;
   // Calls wait for a connection (up to their deadline) instead of failing fast while the peer starts.
   bool wait_for_ready = true;
+  // Backoff between reconnection attempts to a peer that is down. gRPC's defaults (1 s growing to
+  // 120 s) would leave a restarted peer unused for minutes; a service mesh on one site wants seconds.
+  absl::Duration reconnect_backoff_initial = absl::Milliseconds(100);
+  absl::Duration reconnect_backoff_max = absl::Seconds(2);
 };
 
 // The gRPC service config (JSON) for `options`: retry policy on idempotent methods, wait-for-ready on

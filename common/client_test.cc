@@ -129,21 +129,26 @@ TEST(ClientTest, RetriesStopAfterMaxAttempts) {
   EXPECT_EQ(server.service.read_calls_.load(), EchoOptions().max_attempts);
 }
 
-TEST(ClientTest, CallWaitsForAServerThatStartsLate) {
+TEST(ClientTest, CallWaitsForAServerThatStartsLateAndReconnectsQuickly) {
   // Find a free port, then start the server on it only after the call has begun.
   int port = 0;
   { TestServer probe(0); port = probe.port; }
   std::unique_ptr<TestServer> late;
   std::thread starter([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(400));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
     late = std::make_unique<TestServer>(0, port);
   });
   auto stub = test::Echo::NewStub(*NewChannel("127.0.0.1:" + std::to_string(port), EchoOptions()));
   test::EchoResponse response;
+  const auto start = std::chrono::steady_clock::now();
   grpc::Status status = Call(*stub, /*read=*/false, "late", &response, absl::Seconds(10));
+  const auto elapsed = std::chrono::steady_clock::now() - start;
   starter.join();
   EXPECT_TRUE(status.ok()) << status.error_message();
   EXPECT_EQ(response.text(), "late");
+  // With gRPC's default backoff (1 s, then 1.6 s) the call would connect at about 2.6 s; ours retries
+  // at 100 ms growing to 2 s, so it connects within a few hundred ms of the server's start.
+  EXPECT_LT(elapsed, std::chrono::milliseconds(2300));
 }
 
 TEST(ClientTest, DeadlineIsEnforced) {

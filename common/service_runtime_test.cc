@@ -11,6 +11,7 @@
 #include "gtest/gtest.h"
 #include "sitenav/v1/diagnostics.grpc.pb.h"
 #include "sitenav/v1/bim.grpc.pb.h"
+#include "sitenav/v1/sim.grpc.pb.h"
 
 namespace sitenav {
 namespace {
@@ -100,6 +101,38 @@ TEST(ServiceRuntimeTest, NotServingUntilWarmUpThenDrainsOnSigterm) {
   EXPECT_TRUE(slow.get().ok());
   ASSERT_EQ(exit_code.wait_for(std::chrono::seconds(5)), std::future_status::ready);
   EXPECT_EQ(exit_code.get(), 0);
+}
+
+// A call still running when the grace period ends is cancelled; the process still exits 0, promptly.
+TEST(ServiceRuntimeTest, CallsOutlastingTheGracePeriodAreCancelled) {
+  std::vector<std::string> args = {"sitenav-sim", "--grpc_port=0", "--metrics_port=0", "--shutdown_grace_s=0.5"};
+  std::vector<char*> argv;
+  for (std::string& arg : args) argv.push_back(arg.data());
+  ServiceRuntime runtime("sim", static_cast<int>(argv.size()), argv.data());
+  v1::SimService::Service sim;
+  runtime.AddService(&sim);
+  std::future<int> exit_code = std::async(std::launch::async, [&] { return runtime.Run(); });
+  while (runtime.bound_grpc_port() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(runtime.bound_grpc_port()),
+                                     grpc::InsecureChannelCredentials());
+  auto diagnostics = v1::Diagnostics::NewStub(channel);
+  std::future<grpc::Status> slow = std::async(std::launch::async, [&] {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+    context.set_wait_for_ready(true);
+    v1::PingRequest request;
+    request.set_delay_s(10);
+    v1::PingResponse response;
+    return diagnostics->Ping(&context, request, &response);
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto signalled = std::chrono::steady_clock::now();
+  ::kill(::getpid(), SIGTERM);
+  grpc::Status status = slow.get();
+  EXPECT_FALSE(status.ok());
+  EXPECT_EQ(exit_code.get(), 0);
+  EXPECT_LT(std::chrono::steady_clock::now() - signalled, std::chrono::seconds(3));
 }
 
 }  // namespace
