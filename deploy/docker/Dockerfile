@@ -76,4 +76,5 @@ VOLUME ["/var/lib/sitenav"]
 # Per-service targets (FROM runtime AS <service>) go here.
 
 FROM builder AS test
-RUN ctest --test-dir build --output-on-failure
+# Tests labelled shared_data read ../shared/data/ifc, which lies outside the build context.
+RUN ctest --test-dir build --output-on-failure -LE shared_data
