@@ -28,3 +28,10 @@ set_tests_properties(stack_test PROPERTIES TIMEOUT 120 LABELS stack RUN_SERIAL T
 # Mutual TLS between the real binaries and the sitenav client.
 add_test(NAME tls_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tls_test.sh)
 set_tests_properties(tls_test PROPERTIES TIMEOUT 60 LABELS tls ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# The sample building: the committed IFC is what the generator writes, and it has the seed's statistics
+# (checked by an independent reader).
+find_program(SITENAV_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME sample_building_generated COMMAND ${SITENAV_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/gen_sample_building.py --check)
+add_test(NAME sample_building_statistics COMMAND ${SITENAV_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/check_sample_building.py)
+set_tests_properties(sample_building_generated sample_building_statistics PROPERTIES TIMEOUT 120 LABELS sample_building)
