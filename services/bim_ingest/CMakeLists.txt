@@ -1,6 +1,7 @@
 # BIM ingestion: IFC (STEP Part-21) reading and the building model; sitenav-bim serves it.
 # Tests labelled shared_data read the real IFC exports in ../shared/data/ifc (beside the repository).
-sitenav_library(sitenav_bim SOURCES step_reader.cc DEPS absl::status absl::statusor absl::strings
+sitenav_library(sitenav_bim SOURCES step_reader.cc ifc_geometry.cc ifc_model.cc scene_graph.cc
+                DEPS absl::status absl::statusor absl::strings Eigen3::Eigen
                 PRIVATE_DEPS absl::flat_hash_map)
 
 sitenav_executable(sitenav-bim SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto sitenav_bim)
@@ -10,4 +11,12 @@ if(SITENAV_BUILD_TESTS)
   target_compile_definitions(bim_step_reader_test PRIVATE SITENAV_IFC_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/ifc")
   sitenav_test(bim_step_fuzz_test SOURCES step_fuzz.cc step_fuzz_test.cc DEPS sitenav_bim TIMEOUT 300 LABELS shared_data)
   target_compile_definitions(bim_step_fuzz_test PRIVATE SITENAV_IFC_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/ifc")
+  sitenav_test(bim_ifc_geometry_test SOURCES ifc_geometry_test.cc DEPS sitenav_bim)
+  sitenav_test(bim_ifc_model_test SOURCES ifc_model_test.cc DEPS sitenav_bim TIMEOUT 300 LABELS shared_data)
+  target_compile_definitions(bim_ifc_model_test PRIVATE SITENAV_IFC_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/ifc")
+  sitenav_test(bim_scene_graph_test SOURCES scene_graph_test.cc DEPS sitenav_bim)
+  sitenav_test(bim_building_topology_test SOURCES building_topology_test.cc DEPS sitenav_bim LABELS shared_data)
+  target_compile_definitions(bim_building_topology_test PRIVATE
+    SITENAV_IFC_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/ifc"
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()
