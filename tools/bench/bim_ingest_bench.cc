@@ -1,8 +1,12 @@
-// STEP reader throughput on real IFC exports: the index pass alone (StepFile::Parse) and the index pass
-// plus reading every record's arguments. Prints MB/s per file (median of --runs) and the ratio to the
-// target of issue 3 (the reader parses at 100 MB/s or more).
+// BIM ingestion throughput on real IFC exports, medians of --runs:
+//   index        StepFile::Parse alone (the reader's one pass)
+//   index+args   the pass plus reading every record's arguments
+//   ingest       parse + building model + scene graph (no images, no mesh)
+// with the ratios to the targets of issue 3: the reader at 100 MB/s or more, a 4 MB file ingested in
+// under 250 ms (16 MB/s).
 //
-//   build/bin/step_bench [--runs=N] [FILE.ifc ...]     (default: ../shared/data/ifc/*.ifc)
+//   build/bin/bim_ingest_bench [--runs=N] [FILE.ifc ...]   (default: ../shared/data/ifc/*.ifc and the
+//                                                           sample building)
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -12,11 +16,15 @@
 #include <string>
 #include <vector>
 
+#include "services/bim_ingest/ifc_model.h"
+#include "services/bim_ingest/scene_graph.h"
 #include "services/bim_ingest/step_reader.h"
 
 namespace {
 
 constexpr double kTargetMbPerS = 100.0;
+// 4 MB in 250 ms.
+constexpr double kIngestTargetMbPerS = 4.0 / 0.25;
 
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -46,10 +54,12 @@ int main(int argc, char** argv) {
     for (const char* name : {"AC20-FZK-Haus.ifc", "Duplex_A_20110907.ifc", "House.ifc"}) {
       files.push_back(std::string(SITENAV_IFC_DATA_DIR) + "/" + name);
     }
+    files.push_back(SITENAV_SAMPLE_BUILDING);
   }
-  std::printf("%-24s %9s %9s %12s %14s %8s\n", "file", "MB", "records", "index MB/s", "index+args MB/s",
-              "x target");
+  std::printf("%-24s %6s %8s %11s %16s %10s %12s %9s %9s\n", "file", "MB", "records", "index MB/s",
+              "index+args MB/s", "ingest ms", "ingest MB/s", "x reader", "x ingest");
   std::vector<double> all_index;
+  std::vector<double> all_ingest;
   for (const std::string& path : files) {
     std::ifstream in(path, std::ios::binary);
     std::stringstream buffer;
@@ -62,6 +72,7 @@ int main(int argc, char** argv) {
     const double mb = static_cast<double>(bytes.size()) / 1e6;
     std::vector<double> index_s;
     std::vector<double> full_s;
+    std::vector<double> ingest_s;
     size_t records = 0;
     for (int r = 0; r < runs; ++r) {
       std::string copy = bytes;  // Parse takes ownership; copy outside the timed part
@@ -78,15 +89,31 @@ int main(int argc, char** argv) {
           if (!file->Parts(record).ok()) std::abort();
         }
       }));
+      copy = bytes;
+      ingest_s.push_back(SecondsOf([&] {
+        auto file = sitenav::bim::StepFile::Parse(std::move(copy));
+        if (!file.ok()) std::abort();
+        auto model = sitenav::bim::ReadBuildingModel(*file);
+        if (!model.ok()) std::abort();
+        sitenav::bim::SceneGraph graph = sitenav::bim::BuildSceneGraph(*model);
+        if (graph.nodes.size() < model->spaces.size()) std::abort();
+      }));
     }
     const double index_rate = mb / Median(index_s);
     const double full_rate = mb / Median(full_s);
+    const double ingest_ms = Median(ingest_s) * 1000;
+    const double ingest_rate = mb / Median(ingest_s);
     all_index.push_back(index_rate);
+    all_ingest.push_back(ingest_rate);
     const std::string name = path.substr(path.rfind('/') + 1);
-    std::printf("%-24s %9.2f %9zu %12.0f %14.0f %8.2f\n", name.c_str(), mb, records, index_rate, full_rate,
-                index_rate / kTargetMbPerS);
+    std::printf("%-24s %6.2f %8zu %11.0f %16.0f %10.1f %12.1f %9.2f %9.2f\n", name.c_str(), mb, records, index_rate,
+                full_rate, ingest_ms, ingest_rate, index_rate / kTargetMbPerS, ingest_rate / kIngestTargetMbPerS);
   }
-  std::printf("target: %.0f MB/s for the reader (index pass); medians of %d runs; slowest file %.2fx target\n",
-              kTargetMbPerS, runs, *std::min_element(all_index.begin(), all_index.end()) / kTargetMbPerS);
+  const double slowest_ingest = *std::min_element(all_ingest.begin(), all_ingest.end());
+  std::printf("targets: reader %.0f MB/s, ingest 4 MB in 250 ms (%.0f MB/s); medians of %d runs\n", kTargetMbPerS,
+              kIngestTargetMbPerS, runs);
+  std::printf("slowest file: reader %.2fx target; ingest %.2fx target (a 4 MB file at that rate: %.0f ms)\n",
+              *std::min_element(all_index.begin(), all_index.end()) / kTargetMbPerS,
+              slowest_ingest / kIngestTargetMbPerS, 4.0 / slowest_ingest * 1000);
   return 0;
 }
