@@ -1,8 +1,8 @@
 # BIM ingestion: IFC (STEP Part-21) reading and the building model; sitenav-bim serves it.
 # Tests labelled shared_data read the real IFC exports in ../shared/data/ifc (beside the repository).
-sitenav_library(sitenav_bim SOURCES step_reader.cc ifc_geometry.cc ifc_model.cc scene_graph.cc
+sitenav_library(sitenav_bim SOURCES step_reader.cc ifc_geometry.cc ifc_model.cc scene_graph.cc building_json.cc
                 DEPS absl::status absl::statusor absl::strings Eigen3::Eigen
-                PRIVATE_DEPS absl::flat_hash_map)
+                PRIVATE_DEPS absl::flat_hash_map nlohmann_json::nlohmann_json)
 
 sitenav_executable(sitenav-bim SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto sitenav_bim)
 
