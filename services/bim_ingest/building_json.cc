@@ -159,7 +159,10 @@ std::string SceneGraphJson(const BuildingModel& model, const SceneGraph& graph) 
   ordered_json exits = ordered_json::array();
   for (const DoorConnection& c : graph.connections) {
     if (c.space_b >= 0 || c.door < 0) continue;
-    exits.push_back({{"space", graph.space_codes[c.space_a]}, {"door", graph.door_codes[c.door]}, {"width_m", c.width_m}});
+    exits.push_back({{"space", graph.space_codes[c.space_a]},
+                     {"door", graph.door_codes[c.door]},
+                     {"width_m", c.width_m},
+                     {"to", c.to_outside ? "outside" : "unassigned area"}});
   }
   out["exits"] = exits;
   return Dump(out);

@@ -140,6 +140,28 @@ std::pair<int, int> ProbeBothSides(const BuildingModel& model, const Opening& op
   return {front, back};
 }
 
+// Whether p lies on a floor slab of `storey` (inside the building though maybe in no space).
+bool OnFloorSlab(const BuildingModel& model, const Eigen::Vector2d& p, int storey) {
+  for (const Element& slab : model.slabs) {
+    if (slab.storey == storey && slab.solid.has_geometry && slab.solid.footprint.Contains(p)) return true;
+  }
+  return false;
+}
+
+// For a door with a space on one side only: whether the other side is outside the building.
+bool FarSideOutside(const BuildingModel& model, const Opening& opening, int found) {
+  const Eigen::Vector2d p = opening.position.head<2>();
+  Eigen::Vector2d n = opening.normal.norm() > 1e-9 ? opening.normal.normalized() : Eigen::Vector2d::UnitX();
+  const Footprint& footprint = model.spaces[found].solid.footprint;
+  // The far side is the one whose probe is not in the space that was found.
+  for (double d : {0.5, 1.0}) {
+    for (const Eigen::Vector2d& probe : {Eigen::Vector2d(p + n * d), Eigen::Vector2d(p - n * d)}) {
+      if (!footprint.Contains(probe) && OnFloorSlab(model, probe, opening.storey)) return false;
+    }
+  }
+  return true;
+}
+
 // Floor number of a storey in codes: storeys are sorted by elevation, the lowest is floor 1.
 int FloorNumber(int storey) { return storey < 0 ? 0 : storey + 1; }
 
@@ -313,7 +335,11 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
       continue;
     }
     if (spaces.size() == 1) {
-      graph.connections.push_back({d, spaces[0], -1, door.width_m, false, source});
+      DoorConnection exit{d, spaces[0], -1, door.width_m, false, source};
+      // A space boundary naming one space is the file's word for an exterior door; a probe that finds
+      // no space may have landed on a landing inside the building.
+      exit.to_outside = source == ConnectionSource::kSpaceBoundary || FarSideOutside(model, door, spaces[0]);
+      graph.connections.push_back(exit);
       continue;
     }
     for (size_t a = 0; a < spaces.size(); ++a) {

@@ -37,6 +37,9 @@ struct DoorConnection {
   double width_m = 0.0;   // passage width: the door's width, or the virtual boundary's extent
   bool is_virtual = false;
   ConnectionSource source = ConnectionSource::kSpaceBoundary;
+  // With space_b = -1: true when the far side is outside the building, false when it is inside the
+  // storey's floor slab but in no IfcSpace (a landing or a stair, as in split-level houses).
+  bool to_outside = true;
 };
 
 // A stair joining a staircase space to the one above it on the next storey.

@@ -65,6 +65,13 @@ class Builder {
     stair.flights.push_back(flight);
     model_.stairs.push_back(stair);
   }
+  void AddSlab(int storey, const Footprint& f) {
+    Element slab;
+    slab.id = Identity(next_id_++, "Slab");
+    slab.storey = storey;
+    slab.solid = MakeSolid(f, model_.storeys[storey].elevation_m - 0.2, model_.storeys[storey].elevation_m);
+    model_.slabs.push_back(slab);
+  }
   void Bound(int space, int door) {
     model_.space_boundaries.push_back({space, model_.doors[door].id.step_id, "IFCDOOR", false, false, 1});
   }
@@ -223,6 +230,29 @@ TEST(SceneGraphTest, WindowsAndColumnsAreIncludedInTheirSpaces) {
   EXPECT_EQ(g.nodes.size(), f.b.model().spaces.size() + 3);
   EXPECT_EQ(g.nodes[f.b.model().spaces.size()].letter, 'W');
   EXPECT_EQ(g.nodes.back().letter, 'C');
+}
+
+TEST(SceneGraphTest, ExitsLeadOutsideUnlessTheFarSideIsOnTheFloorSlab) {
+  Fixture f;
+  f.b.AddSlab(0, Rect(0, 0, 20, 11));
+  // South of the corridor between x = 10 and 20 lies slab but no space (a landing).
+  const int landing_door = f.b.AddDoor(0, 15.0, 3.9, 0, 1);
+  SceneGraph g = BuildSceneGraph(f.b.model());
+  int outside = 0;
+  int inside = 0;
+  for (const DoorConnection& c : g.connections) {
+    if (c.space_b >= 0) continue;
+    EXPECT_EQ(c.space_a, f.corridor0);
+    if (c.to_outside) {
+      ++outside;
+      EXPECT_NE(c.door, landing_door);
+    } else {
+      ++inside;
+      EXPECT_EQ(c.door, landing_door);
+    }
+  }
+  EXPECT_EQ(outside, 1);
+  EXPECT_EQ(inside, 1);
 }
 
 TEST(SceneGraphTest, ADoorInNoSpaceIsAWarningNotAnEdge) {

@@ -67,12 +67,12 @@ int Ingest(const std::string& path) {
 
   int kinds[3] = {0, 0, 0};
   for (bim::SpaceKind kind : graph.space_kinds) ++kinds[static_cast<int>(kind)];
-  int interior = 0, exits = 0, passages = 0, by_geometry = 0;
+  int interior = 0, exits = 0, unassigned = 0, passages = 0, by_geometry = 0;
   for (const bim::DoorConnection& c : graph.connections) {
     if (c.is_virtual) {
       ++passages;
     } else if (c.space_b < 0) {
-      ++exits;
+      ++(c.to_outside ? exits : unassigned);
     } else {
       ++interior;
     }
@@ -86,8 +86,8 @@ int Ingest(const std::string& path) {
   std::printf("spaces       %zu (rooms %d, hallways %d, staircases %d)\n", model->spaces.size(), kinds[0], kinds[1],
               kinds[2]);
   std::printf("doors        %zu\n", model->doors.size());
-  std::printf("connections  %d between spaces, %d exits, %d open passages (%d found by geometry)\n", interior, exits,
-              passages, by_geometry);
+  std::printf("connections  %d between spaces, %d exits, %d to areas in no space, %d open passages (%d found by geometry)\n",
+              interior, exits, unassigned, passages, by_geometry);
   std::printf("windows      %zu\ncolumns      %zu\n", model->windows.size(), model->columns.size());
   std::printf("stairs       %zu (%zu flights), %zu storey links\n", model->stairs.size(), flights,
               graph.stair_connections.size());
