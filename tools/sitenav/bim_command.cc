@@ -8,12 +8,14 @@
 
 #include "absl/flags/flag.h"
 #include "services/bim_ingest/building_json.h"
+#include "services/bim_ingest/floor_plan.h"
 #include "services/bim_ingest/ifc_model.h"
 #include "services/bim_ingest/scene_graph.h"
 #include "services/bim_ingest/step_reader.h"
 #include "tools/sitenav/commands.h"
 
-ABSL_FLAG(std::string, out, "", "bim ingest: folder to write building.json and scene_graph.json into");
+ABSL_FLAG(std::string, out, "",
+          "bim ingest: folder to write building.json, scene_graph.json and floor_<storey>.png into");
 
 namespace sitenav::cli {
 namespace {
@@ -62,6 +64,17 @@ int Ingest(const std::string& path) {
     if (!WriteFile(std::filesystem::path(out_dir) / "building.json", bim::BuildingJson(*model, graph)) ||
         !WriteFile(std::filesystem::path(out_dir) / "scene_graph.json", bim::SceneGraphJson(*model, graph))) {
       return 1;
+    }
+    for (int storey = 0; storey < static_cast<int>(model->storeys.size()); ++storey) {
+      auto plan = bim::RenderFloorPlan(*model, graph, storey);
+      if (!plan.ok()) {
+        std::printf("floor plan   storey %d skipped: %s\n", storey, std::string(plan.status().message()).c_str());
+        continue;
+      }
+      const std::string name = "floor_" + std::to_string(storey) + ".png";
+      if (!WriteFile(std::filesystem::path(out_dir) / name, plan->png)) return 1;
+      std::printf("floor plan   %s: %dx%d px, %.3f m/px, origin (%.2f, %.2f) m\n", name.c_str(), plan->width_px,
+                  plan->height_px, plan->metres_per_pixel, plan->origin_m.x(), plan->origin_m.y());
     }
   }
 
