@@ -203,7 +203,8 @@ absl::StatusOr<FloorPlan> RenderFloorPlan(const BuildingModel& model, const Scen
     const double small_scale = std::max(0.3, 0.25 * canvas.ppm() / 22.0);
     for (size_t i = 0; i < model.spaces.size(); ++i) {
       const Space& s = model.spaces[i];
-      if (s.storey == storey && s.solid.has_geometry) canvas.Text(graph.space_codes[i], s.solid.footprint.Centroid(), space_scale);
+      // Nodes of spaces come first, in space order; their centre lies inside the space.
+      if (s.storey == storey && s.solid.has_geometry) canvas.Text(graph.space_codes[i], graph.nodes[i].centre.head<2>(), space_scale);
     }
     for (size_t i = 0; i < model.doors.size(); ++i) {
       const Opening& d = model.doors[i];

@@ -243,7 +243,42 @@ double SharedOutline(const Footprint& a, const Footprint& b) {
   return shared;
 }
 
+// Distance from p to the nearest edge of any ring of the footprint.
+double DistanceToOutline(const Footprint& footprint, const Eigen::Vector2d& p) {
+  double best = 1e300;
+  auto ring_distance = [&](const std::vector<Eigen::Vector2d>& ring) {
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const Eigen::Vector2d a = ring[i];
+      const Eigen::Vector2d b = ring[(i + 1) % ring.size()];
+      const Eigen::Vector2d ab = b - a;
+      const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+      best = std::min(best, (a + t * ab - p).norm());
+    }
+  };
+  for (const Polygon2& polygon : footprint.polygons) {
+    ring_distance(polygon.outer);
+    for (const auto& hole : polygon.holes) ring_distance(hole);
+  }
+  return best;
+}
+
 }  // namespace
+
+Eigen::Vector2d InteriorPoint(const Footprint& footprint) {
+  const Eigen::Vector2d centroid = footprint.Centroid();
+  if (footprint.empty()) return centroid;
+  if (footprint.Contains(centroid) && DistanceToOutline(footprint, centroid) >= 0.5) return centroid;
+  Eigen::Vector2d best = centroid;
+  double best_distance = -1;
+  for (const Eigen::Vector2d& p : Samples(footprint, 400)) {
+    const double d = DistanceToOutline(footprint, p);
+    if (d > best_distance) {
+      best = p;
+      best_distance = d;
+    }
+  }
+  return best;
+}
 
 char SpaceKindLetter(SpaceKind kind) {
   switch (kind) {
@@ -414,7 +449,7 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     graph.space_kinds.push_back(kind);
     letters.push_back(SpaceKindLetter(kind));
     storeys.push_back(model.spaces[i].storey);
-    positions.push_back(model.spaces[i].solid.has_geometry ? model.spaces[i].solid.footprint.Centroid()
+    positions.push_back(model.spaces[i].solid.has_geometry ? InteriorPoint(model.spaces[i].solid.footprint)
                                                            : Eigen::Vector2d::Zero());
     step_ids.push_back(model.spaces[i].id.step_id);
   }

@@ -58,7 +58,9 @@ struct SceneNode {
   char letter = 'R';       // R H S W C
   int model_index = -1;    // index into spaces / windows / columns of the BuildingModel
   int storey = -1;
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // world metres; spaces: footprint centroid at floor level
+  // World metres. Spaces: a point well inside the footprint (the centroid when it is, else the point
+  // farthest from the outline, as for L-shaped rooms) at floor level.
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
 };
 
 struct SceneEdge {
@@ -85,6 +87,10 @@ struct SceneGraph {
   std::vector<SceneEdge> edges;
   std::vector<std::string> warnings;             // doors with no space found, etc.
 };
+
+// A point inside `footprint` away from its outline: the centroid when it lies inside with at least
+// half a metre of clearance, else the grid point farthest from the outline.
+Eigen::Vector2d InteriorPoint(const Footprint& footprint);
 
 // Classifies a space from its name (several languages), stair overlap and shape.
 SpaceKind ClassifySpace(const BuildingModel& model, int space, int door_count);

@@ -255,6 +255,19 @@ TEST(SceneGraphTest, ExitsLeadOutsideUnlessTheFarSideIsOnTheFloorSlab) {
   EXPECT_EQ(inside, 1);
 }
 
+TEST(SceneGraphTest, InteriorPointOfAnLShapeIsInsideAndClearOfItsWalls) {
+  Footprint l_shape;
+  l_shape.polygons.push_back({{{0, 0}, {10, 0}, {10, 2}, {2, 2}, {2, 10}, {0, 10}}, {}});
+  // The centroid (about 2.8, 2.8) lies outside this L.
+  EXPECT_FALSE(l_shape.Contains(l_shape.Centroid()));
+  Eigen::Vector2d p = InteriorPoint(l_shape);
+  EXPECT_TRUE(l_shape.Contains(p)) << p.transpose();
+  EXPECT_GT(std::min({p.x(), p.y(), 2.0 - std::min(p.x(), p.y())}), 0.7) << p.transpose();
+  // A convex room keeps its centroid.
+  Footprint square = Rect(0, 0, 4, 4);
+  EXPECT_TRUE(InteriorPoint(square).isApprox(Eigen::Vector2d(2, 2), 1e-9));
+}
+
 TEST(SceneGraphTest, ADoorInNoSpaceIsAWarningNotAnEdge) {
   Fixture f;
   f.b.AddDoor(0, 100, 100, 1, 0);
