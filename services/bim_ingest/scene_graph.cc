@@ -295,13 +295,8 @@ SpaceKind ClassifySpace(const BuildingModel& model, int space_index, int door_co
   // A stair standing in the space, or arriving in it from the storey below.
   if (space.solid.has_geometry) {
     for (const Stair& stair : model.stairs) {
-      Footprint footprint = stair.solid.footprint;
-      if (footprint.empty()) {
-        for (const Element& flight : stair.flights) {
-          footprint.polygons.insert(footprint.polygons.end(), flight.solid.footprint.polygons.begin(),
-                                    flight.solid.footprint.polygons.end());
-        }
-      }
+      // The model gives a stair its own geometry, else the union of its flights.
+      const Footprint& footprint = stair.solid.footprint;
       if (footprint.empty()) continue;
       if (stair.storey != space.storey) continue;
       int inside = 0;
@@ -408,11 +403,7 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
   // Stairs -> the staircase space they stand in and the one they arrive in on the next storey.
   for (int s = 0; s < static_cast<int>(model.stairs.size()); ++s) {
     const Stair& stair = model.stairs[s];
-    Footprint footprint = stair.solid.footprint;
-    for (const Element& flight : stair.flights) {
-      footprint.polygons.insert(footprint.polygons.end(), flight.solid.footprint.polygons.begin(),
-                                flight.solid.footprint.polygons.end());
-    }
+    const Footprint& footprint = stair.solid.footprint;  // own geometry, else the union of the flights
     if (footprint.empty() || stair.storey < 0) {
       graph.warnings.push_back(absl::StrCat("line ", stair.id.line, ": stair #", stair.id.step_id,
                                             " has no footprint or storey; not connected"));

@@ -63,6 +63,7 @@ class Builder {
     flight.storey = storey;
     flight.solid = MakeSolid(f, model_.storeys[storey].elevation_m, model_.storeys[storey].elevation_m + 3.0);
     stair.flights.push_back(flight);
+    stair.solid = flight.solid;  // as ReadBuildingModel does for a stair without geometry of its own
     model_.stairs.push_back(stair);
   }
   void AddSlab(int storey, const Footprint& f) {

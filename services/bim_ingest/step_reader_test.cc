@@ -233,9 +233,8 @@ TEST_P(RealFileTest, ParsesEveryRecord) {
   ASSERT_FALSE(text.empty()) << "cannot read " << path;
   StepFile file = MustParse(text);
   EXPECT_TRUE(file.schemas()[0] == "IFC4" || file.schemas()[0] == "IFC2X3") << file.schemas()[0];
-  size_t records = std::count(text.begin(), text.end(), '#') > 0 ? 0 : 0;
   std::regex record_start("(^|;)\\s*#\\d+\\s*=");
-  records = std::distance(std::sregex_iterator(text.begin(), text.end(), record_start), std::sregex_iterator());
+  size_t records = std::distance(std::sregex_iterator(text.begin(), text.end(), record_start), std::sregex_iterator());
   EXPECT_EQ(file.records().size(), records);
   for (const char* type : {"IFCSPACE", "IFCDOOR", "IFCWINDOW", "IFCBUILDINGSTOREY", "IFCRELSPACEBOUNDARY"}) {
     EXPECT_EQ(file.OfType(type).size(), CountEntities(text, type)) << type;
