@@ -8,7 +8,7 @@ endif()
 
 # Status helpers, logs, configuration, transport and the client channel factory: for servers and clients.
 sitenav_library(sitenav_common
-  SOURCES status.cc log.cc config.cc transport.cc client.cc
+  SOURCES status.cc log.cc config.cc transport.cc client.cc file.cc
   DEPS sitenav_proto absl::status absl::statusor absl::strings absl::time absl::flags absl::flags_parse
        absl::flags_reflection absl::flags_usage absl::flags_config gRPC::grpc++
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
@@ -26,9 +26,16 @@ target_compile_definitions(sitenav_service_runtime PRIVATE SITENAV_VERSION="${PR
 # Eigen <-> geometry messages.
 sitenav_library(sitenav_geometry_proto SOURCES geometry_proto.cc DEPS sitenav_proto sitenav_common Eigen3::Eigen)
 
+# SHA-256 of content-addressed files.
+sitenav_library(sitenav_sha256 SOURCES sha256.cc PRIVATE_DEPS OpenSSL::Crypto)
+
 # OpenCV <-> image messages.
 sitenav_library(sitenav_image_proto SOURCES image_proto.cc DEPS sitenav_proto sitenav_common
                 PRIVATE_DEPS opencv_core opencv_imgproc opencv_imgcodecs)
+
+# Building world meshes and their GLB (binary glTF) form.
+sitenav_library(sitenav_world_mesh SOURCES world_mesh.cc DEPS absl::status absl::statusor Eigen3::Eigen
+                PRIVATE_DEPS absl::strings TinyGLTF::TinyGLTF)
 
 if(SITENAV_BUILD_TESTS)
   sitenav_test(common_status_test SOURCES status_test.cc DEPS sitenav_common)
@@ -39,6 +46,9 @@ if(SITENAV_BUILD_TESTS)
   sitenav_test(common_health_service_test SOURCES health_service_test.cc DEPS sitenav_service_runtime)
   sitenav_test(common_metrics_test SOURCES metrics_test.cc DEPS sitenav_service_runtime sitenav_test_proto sitenav_test_support)
   sitenav_test(common_transport_test SOURCES transport_test.cc DEPS sitenav_common sitenav_test_proto LABELS tls)
+  sitenav_test(common_file_test SOURCES file_test.cc DEPS sitenav_common)
+  sitenav_test(common_sha256_test SOURCES sha256_test.cc DEPS sitenav_sha256)
   sitenav_test(common_geometry_proto_test SOURCES geometry_proto_test.cc DEPS sitenav_geometry_proto)
   sitenav_test(common_image_proto_test SOURCES image_proto_test.cc DEPS sitenav_image_proto opencv_core opencv_imgcodecs)
+  sitenav_test(common_world_mesh_test SOURCES world_mesh_test.cc DEPS sitenav_world_mesh TinyGLTF::TinyGLTF)
 endif()

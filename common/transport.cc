@@ -1,10 +1,8 @@
 #include "common/transport.h"
 
-#include <fstream>
-#include <sstream>
-
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
+#include "common/file.h"
 #include "grpcpp/security/credentials.h"
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
@@ -23,14 +21,12 @@ namespace sitenav {
 namespace {
 
 absl::StatusOr<std::string> ReadPem(const std::string& path, const char* flag) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::InvalidArgumentError(absl::StrCat("--", flag, ": cannot read '", path, "'"));
-  std::stringstream text;
-  text << in.rdbuf();
-  if (text.str().find("-----BEGIN") == std::string::npos) {
+  absl::StatusOr<std::string> text = ReadFile(path, /*max_bytes=*/1 << 20);
+  if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat("--", flag, ": ", std::string(text.status().message())));
+  if (text->find("-----BEGIN") == std::string::npos) {
     return absl::InvalidArgumentError(absl::StrCat("--", flag, ": '", path, "' is not a PEM file"));
   }
-  return text.str();
+  return text;
 }
 
 }  // namespace

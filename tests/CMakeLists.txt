@@ -35,3 +35,7 @@ find_program(SITENAV_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
 add_test(NAME sample_building_generated COMMAND ${SITENAV_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/gen_sample_building.py --check)
 add_test(NAME sample_building_statistics COMMAND ${SITENAV_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/check_sample_building.py)
 set_tests_properties(sample_building_generated sample_building_statistics PROPERTIES TIMEOUT 120 LABELS sample_building)
+
+# sitenav bim ingest locally and through sitenav-bim: same products, persistence, errors.
+add_test(NAME bim_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bim_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(bim_cli_test PROPERTIES TIMEOUT 120 LABELS bim ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")

@@ -24,7 +24,7 @@ leaf server sitenav-ca "IP:127.0.0.1,DNS:localhost"
 leaf client sitenav-ca "DNS:sitenav-client"
 leaf stranger other-ca "DNS:stranger"
 
-"$bin/sitenav-bim" --grpc_port=0 --metrics_port=0 --tls_cert_file=server.pem --tls_key_file=server.key \
+"$bin/sitenav-bim" --grpc_port=0 --metrics_port=0 --data_dir="$dir/data" --tls_cert_file=server.pem --tls_key_file=server.key \
   --tls_client_ca_file=sitenav-ca.pem 2>bim.log &
 pid=$!
 for _ in $(seq 100); do grep -q '"message":"ready"' bim.log && break; sleep 0.05; done

@@ -32,6 +32,18 @@ double Footprint::Area() const {
   return area;
 }
 
+std::pair<double, double> Footprint::Extent(const Vector2d& u) const {
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (const Polygon2& polygon : polygons) {
+    for (const Vector2d& v : polygon.outer) {
+      lo = std::min(lo, v.dot(u));
+      hi = std::max(hi, v.dot(u));
+    }
+  }
+  return {lo, hi};
+}
+
 namespace {
 
 // Signed area and the area-weighted centroid sum (centroid * area) of a ring.

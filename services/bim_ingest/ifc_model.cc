@@ -1309,7 +1309,16 @@ class ModelReader {
   Element ReadFlight(const StepRecord& record, const Args& args, int stair_storey) {
     Element flight;
     flight.id = Identity(record, args, false);
-    flight.solid = ReadSolid(record, args, nullptr);
+    Affine3d placement;
+    flight.solid = ReadSolid(record, args, &placement);
+    // NumberOfRisers is attribute 8 in IFC4 and IFC2X3 (NumberOfRiser) alike.
+    double risers = 0;
+    if (Number(args, 8, &risers) && risers >= 1 && risers <= 1000) {
+      flight.riser_count = static_cast<int>(std::lround(risers));
+    }
+    flight.placement_origin = placement.translation().head<2>() * unit_;
+    const Vector2d x = placement.linear().col(0).head<2>();
+    if (x.norm() > 1e-6) flight.axis_x = x.normalized();
     flight.storey = StoreyOf(record.id);
     if (flight.storey < 0) flight.storey = stair_storey;
     return flight;
@@ -1371,19 +1380,6 @@ class ModelReader {
     }
   }
 
-  // Extent of a footprint's vertices along the horizontal unit vector `u`: {min, max}.
-  static std::pair<double, double> Extent(const Footprint& footprint, const Vector2d& u) {
-    double lo = std::numeric_limits<double>::infinity();
-    double hi = -lo;
-    for (const Polygon2& p : footprint.polygons) {
-      for (const Vector2d& v : p.outer) {
-        lo = std::min(lo, v.dot(u));
-        hi = std::max(hi, v.dot(u));
-      }
-    }
-    return {lo, hi};
-  }
-
   void ReadOpenings(std::initializer_list<const char*> types, std::vector<Opening>* out) {
     for (const StepRecord* record : OfTypes(file_, types)) {
       const Args* args = ArgsOf(*record);
@@ -1428,8 +1424,8 @@ class ModelReader {
       const Solid* sill_of = body.has_geometry ? &body : opening.opening_solid.has_geometry ? &opening.opening_solid : nullptr;
       if (centre_of == nullptr) centre_of = sill_of;
       if (centre_of != nullptr) {
-        auto [u0, u1] = Extent(centre_of->footprint, along);
-        auto [n0, n1] = Extent(centre_of->footprint, normal);
+        auto [u0, u1] = centre_of->footprint.Extent(along);
+        auto [n0, n1] = centre_of->footprint.Extent(normal);
         double u = (u0 + u1) / 2;
         double n = (n0 + n1) / 2;
         // Across the wall, the middle of the host wall where the opening goes through it: holes
@@ -1456,7 +1452,7 @@ class ModelReader {
       const Solid* fallback = opening.opening_solid.has_geometry ? &opening.opening_solid : sill_of;
       if (fallback != nullptr && (opening.width_m <= 0 || opening.height_m <= 0)) {
         if (opening.width_m <= 0) {
-          auto [u0, u1] = Extent(fallback->footprint, along);
+          auto [u0, u1] = fallback->footprint.Extent(along);
           opening.width_m = u1 - u0;
         }
         if (opening.height_m <= 0) opening.height_m = fallback->z_max_m - fallback->z_min_m;

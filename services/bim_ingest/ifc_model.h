@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "Eigen/Core"
@@ -39,6 +40,8 @@ struct Footprint {
   bool Contains(const Eigen::Vector2d& p) const;
   // The sum of the polygons' areas less their holes' (overlapping polygons count twice).
   double Area() const;
+  // {min, max} of the outer vertices along the unit vector `u` ({inf, -inf} when empty).
+  std::pair<double, double> Extent(const Eigen::Vector2d& u) const;
   // The area-weighted centroid; the mean of the outer vertices when the area is zero.
   Eigen::Vector2d Centroid() const;
 };
@@ -99,6 +102,13 @@ struct Element {
   Solid solid;
   // Wall thickness (IfcMaterialLayerSetUsage, else the footprint's short side); 0 for non-walls.
   double thickness_m = 0.0;
+  // Stair flights: NumberOfRisers (IFC2X3 NumberOfRiser) when the file has it, else 0.
+  int riser_count = 0;
+  // Stair flights: the object placement's origin (world XY, metres) and X axis in plan (unit, zero
+  // when the axis is vertical or there is no placement). By IFC convention a flight's X axis runs up
+  // the flight from its origin at the bottom.
+  Eigen::Vector2d placement_origin = Eigen::Vector2d::Zero();
+  Eigen::Vector2d axis_x = Eigen::Vector2d::Zero();
 };
 
 struct Stair {

@@ -1,10 +1,10 @@
 // sitenav-bim: the BIM ingestion service binary.
-#include "services/bim_ingest/bim_service.h"
 #include "common/service_runtime.h"
+#include "services/bim_ingest/bim_service.h"
 
 int main(int argc, char** argv) {
   sitenav::ServiceRuntime runtime("bim", argc, argv);
-  sitenav::bim::BimServiceImpl service;
+  sitenav::bim::BimServiceImpl service(sitenav::bim::BimServiceOptions::FromFlags(), &runtime.metrics());
   runtime.AddService(&service);
-  return runtime.Run();
+  return runtime.Run([&service] { return service.Open(); });
 }

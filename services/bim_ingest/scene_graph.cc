@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <queue>
 #include <set>
@@ -212,9 +213,11 @@ double ShortSide(const Footprint& footprint) {
   return std::sqrt(area / Elongation(footprint));
 }
 
-// Length (metres) along which the outline of `a` runs within kPassageGapM of the inside of `b`.
-double SharedOutline(const Footprint& a, const Footprint& b) {
+// Length (metres) along which the outline of `a` runs within kPassageGapM of the inside of `b`, and the
+// middle of that stretch (its length-weighted mean point).
+double SharedOutline(const Footprint& a, const Footprint& b, Eigen::Vector2d* middle = nullptr) {
   double shared = 0;
+  Eigen::Vector2d weighted = Eigen::Vector2d::Zero();
   for (const Polygon2& polygon : a.polygons) {
     const auto& ring = polygon.outer;
     const size_t n = ring.size();
@@ -236,10 +239,14 @@ double SharedOutline(const Footprint& a, const Footprint& b) {
       const int steps = std::max(1, static_cast<int>(std::ceil(length / 0.1)));
       for (int k = 0; k < steps; ++k) {
         const Eigen::Vector2d at = p + along * ((k + 0.5) * length / steps);
-        if (b.Contains(at + out * kPassageGapM)) shared += length / steps;
+        if (b.Contains(at + out * kPassageGapM)) {
+          shared += length / steps;
+          weighted += at * (length / steps);
+        }
       }
     }
   }
+  if (middle != nullptr && shared > 0) *middle = weighted / shared;
   return shared;
 }
 
@@ -289,8 +296,11 @@ char SpaceKindLetter(SpaceKind kind) {
   return 'R';
 }
 
-SpaceKind ClassifySpace(const BuildingModel& model, int space_index, int door_count) {
+SpaceKind ClassifySpace(const BuildingModel& model, int space_index, int door_count, KindReason* reason) {
+  KindReason unused;
+  if (reason == nullptr) reason = &unused;
   const Space& space = model.spaces[space_index];
+  *reason = KindReason::kName;
   if (NameMatches(space.id, StairWords())) return SpaceKind::kStaircase;
   // A stair standing in the space, or arriving in it from the storey below.
   if (space.solid.has_geometry) {
@@ -302,7 +312,10 @@ SpaceKind ClassifySpace(const BuildingModel& model, int space_index, int door_co
       int inside = 0;
       std::vector<Eigen::Vector2d> samples = Samples(footprint, 100);
       for (const Eigen::Vector2d& p : samples) inside += space.solid.footprint.Contains(p) ? 1 : 0;
-      if (inside * 3 >= static_cast<int>(samples.size())) return SpaceKind::kStaircase;
+      if (inside * 3 >= static_cast<int>(samples.size())) {
+        *reason = KindReason::kStairOverlap;
+        return SpaceKind::kStaircase;
+      }
     }
   }
   if (NameMatches(space.id, HallwayWords()) || Lower(space.id.long_name) == "hall" || Lower(space.id.name) == "hall") {
@@ -311,8 +324,10 @@ SpaceKind ClassifySpace(const BuildingModel& model, int space_index, int door_co
   // Long and narrow with several doors, as corridors are.
   if (space.solid.has_geometry && door_count >= 3 && Elongation(space.solid.footprint) >= 3.0 &&
       ShortSide(space.solid.footprint) <= kMaxCorridorWidthM) {
+    *reason = KindReason::kShape;
     return SpaceKind::kHallway;
   }
+  *reason = KindReason::kDefault;
   return SpaceKind::kRoom;
 }
 
@@ -366,6 +381,8 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     }
     if (spaces.size() == 1) {
       DoorConnection exit{d, spaces[0], -1, door.width_m, false, source};
+      exit.position = door.position;
+      exit.storey = door.storey;
       // A space boundary naming one space is the file's word for an exterior door; a probe that finds
       // no space may have landed on a landing inside the building.
       exit.to_outside = source == ConnectionSource::kSpaceBoundary || FarSideOutside(model, door, spaces[0]);
@@ -374,15 +391,33 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     }
     for (size_t a = 0; a < spaces.size(); ++a) {
       for (size_t b = a + 1; b < spaces.size(); ++b) {
-        graph.connections.push_back({d, spaces[a], spaces[b], door.width_m, false, source});
+        DoorConnection c{d, spaces[a], spaces[b], door.width_m, false, source};
+        c.position = door.position;
+        c.storey = door.storey;
+        graph.connections.push_back(c);
       }
     }
   }
+  // An open passage's width and middle: where the outlines of its two spaces run together.
+  auto passage = [&model](int a, int b, ConnectionSource source) {
+    DoorConnection c{-1, a, b, 0.0, true, source};
+    const Space& first = model.spaces[a];
+    const Space& second = model.spaces[b];
+    c.storey = first.storey;
+    if (!first.solid.has_geometry || !second.solid.has_geometry) return c;
+    Eigen::Vector2d middle_ab = Eigen::Vector2d::Zero(), middle_ba = Eigen::Vector2d::Zero();
+    const double ab = SharedOutline(first.solid.footprint, second.solid.footprint, &middle_ab);
+    const double ba = SharedOutline(second.solid.footprint, first.solid.footprint, &middle_ba);
+    c.width_m = std::max(ab, ba);
+    const Eigen::Vector2d middle = ab >= ba ? middle_ab : middle_ba;
+    c.position = {middle.x(), middle.y(), first.solid.z_min_m};
+    return c;
+  };
   for (const auto& [element, spaces] : virtual_spaces) {
     std::vector<int> list(spaces.begin(), spaces.end());
     for (size_t a = 0; a < list.size(); ++a) {
       for (size_t b = a + 1; b < list.size(); ++b) {
-        graph.connections.push_back({-1, list[a], list[b], 0.0, true, ConnectionSource::kSpaceBoundary});
+        graph.connections.push_back(passage(list[a], list[b], ConnectionSource::kSpaceBoundary));
       }
     }
   }
@@ -392,11 +427,8 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
       const Space& first = model.spaces[*a];
       const Space& second = model.spaces[*b];
       if (first.storey != second.storey || !first.solid.has_geometry || !second.solid.has_geometry) continue;
-      const double shared = std::max(SharedOutline(first.solid.footprint, second.solid.footprint),
-                                     SharedOutline(second.solid.footprint, first.solid.footprint));
-      if (shared >= kMinPassageM) {
-        graph.connections.push_back({-1, *a, *b, shared, true, ConnectionSource::kGeometry});
-      }
+      DoorConnection c = passage(*a, *b, ConnectionSource::kGeometry);
+      if (c.width_m >= kMinPassageM) graph.connections.push_back(c);
     }
   }
 
@@ -436,8 +468,10 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
   std::vector<Eigen::Vector2d> positions;
   std::vector<uint64_t> step_ids;
   for (int i = 0; i < space_count; ++i) {
-    SpaceKind kind = stair_spaces.count(i) ? SpaceKind::kStaircase : ClassifySpace(model, i, door_count[i]);
+    KindReason reason = KindReason::kStairOverlap;
+    SpaceKind kind = stair_spaces.count(i) ? SpaceKind::kStaircase : ClassifySpace(model, i, door_count[i], &reason);
     graph.space_kinds.push_back(kind);
+    graph.space_kind_reasons.push_back(reason);
     letters.push_back(SpaceKindLetter(kind));
     storeys.push_back(model.spaces[i].storey);
     positions.push_back(model.spaces[i].solid.has_geometry ? InteriorPoint(model.spaces[i].solid.footprint)
@@ -458,7 +492,35 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     }
     return Codes(l, s, p, ids);
   };
-  graph.door_codes = opening_codes(model.doors, 'D');
+  {
+    // Doors and open passages share the D numbering of their storey.
+    std::vector<char> l;
+    std::vector<int> s;
+    std::vector<Eigen::Vector2d> p;
+    std::vector<uint64_t> ids;
+    for (const Opening& o : model.doors) {
+      l.push_back('D');
+      s.push_back(o.storey);
+      p.push_back(o.position.head<2>());
+      ids.push_back(o.id.step_id);
+    }
+    std::vector<int> passages;
+    for (int i = 0; i < static_cast<int>(graph.connections.size()); ++i) {
+      const DoorConnection& c = graph.connections[i];
+      if (c.door >= 0) continue;
+      passages.push_back(i);
+      l.push_back('D');
+      s.push_back(c.storey);
+      p.push_back(c.position.head<2>());
+      ids.push_back(std::numeric_limits<uint32_t>::max() + static_cast<uint64_t>(i));  // after every STEP id
+    }
+    std::vector<std::string> codes = Codes(l, s, p, ids);
+    graph.door_codes.assign(codes.begin(), codes.begin() + model.doors.size());
+    for (size_t k = 0; k < passages.size(); ++k) graph.connections[passages[k]].code = codes[model.doors.size() + k];
+    for (DoorConnection& c : graph.connections) {
+      if (c.door >= 0) c.code = graph.door_codes[c.door];
+    }
+  }
   graph.window_codes = opening_codes(model.windows, 'W');
   {
     std::vector<char> l(model.columns.size(), 'C');
@@ -526,9 +588,10 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     SceneEdge edge;
     edge.from = c.space_a;
     edge.to = c.space_b;
-    edge.door_code = c.door >= 0 ? graph.door_codes[c.door] : "";
+    edge.door_code = c.code;
     edge.width_m = c.width_m;
     edge.is_virtual = c.is_virtual;
+    edge.via_point = c.position;
     graph.edges.push_back(edge);
   }
   for (const StairConnection& c : graph.stair_connections) {
@@ -544,6 +607,14 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
       edge.width_m = edge.width_m == 0.0 ? width : std::min(edge.width_m, width);
     }
     if (edge.width_m == 0.0 && stair.solid.has_geometry) edge.width_m = ShortSide(stair.solid.footprint);
+    // The foot of the stair: its lowest flight's centre (or its own), at its bottom.
+    const Element* foot = nullptr;
+    for (const Element& flight : stair.flights) {
+      if (flight.solid.has_geometry && (foot == nullptr || flight.solid.z_min_m < foot->solid.z_min_m)) foot = &flight;
+    }
+    const Solid& base = foot != nullptr ? foot->solid : stair.solid;
+    const Eigen::Vector2d centre = base.footprint.Centroid();
+    edge.via_point = {centre.x(), centre.y(), base.z_min_m};
     graph.edges.push_back(edge);
   }
   for (int i = 0; i < static_cast<int>(graph.window_space.size()); ++i) {

@@ -22,6 +22,8 @@
 namespace sitenav::bim {
 
 enum class SpaceKind { kRoom, kHallway, kStaircase };
+// Why a space got its kind: a stair stands in it, its name says so, its shape does, or none of these.
+enum class KindReason { kStairOverlap, kName, kShape, kDefault };
 
 // 'R', 'H' or 'S'.
 char SpaceKindLetter(SpaceKind kind);
@@ -40,6 +42,13 @@ struct DoorConnection {
   // With space_b = -1: true when the far side is outside the building, false when it is inside the
   // storey's floor slab but in no IfcSpace (a landing or a stair, as in split-level houses).
   bool to_outside = true;
+  // Type-Floor-ID code: the door's, or for an open passage one of its own (D codes continue the
+  // storey's door numbering).
+  std::string code{};
+  // Where it is crossed, world metres: the door's centre at its sill; for an open passage the middle of
+  // the outline the two spaces share, at the floor of the first.
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  int storey = -1;
 };
 
 // A stair joining a staircase space to the one above it on the next storey.
@@ -67,14 +76,17 @@ struct SceneEdge {
   EdgeKind kind = EdgeKind::kAccessibility;
   int from = -1;           // node indices
   int to = -1;
-  std::string door_code;   // accessibility through a door: "D103"; "" for stairs and open passages
+  std::string door_code;   // accessibility through a door or passage: "D103"; "" for stairs
   double width_m = 0.0;    // passage width (accessibility)
   bool is_stair = false;   // vertical accessibility through a stair
   bool is_virtual = false; // open passage (virtual space boundary)
+  // Accessibility: where the edge is crossed, world metres (the door or passage; a stair's foot).
+  Eigen::Vector3d via_point = Eigen::Vector3d::Zero();
 };
 
 struct SceneGraph {
   std::vector<SpaceKind> space_kinds;            // per BuildingModel::spaces
+  std::vector<KindReason> space_kind_reasons;    // per space
   std::vector<std::string> space_codes;          // per space
   std::vector<std::string> door_codes;           // per door
   std::vector<std::string> window_codes;         // per window
@@ -93,7 +105,7 @@ struct SceneGraph {
 Eigen::Vector2d InteriorPoint(const Footprint& footprint);
 
 // Classifies a space from its name (several languages), stair overlap and shape.
-SpaceKind ClassifySpace(const BuildingModel& model, int space, int door_count);
+SpaceKind ClassifySpace(const BuildingModel& model, int space, int door_count, KindReason* reason = nullptr);
 
 SceneGraph BuildSceneGraph(const BuildingModel& model);
 

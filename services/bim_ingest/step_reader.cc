@@ -50,6 +50,24 @@ struct SkipTable {
 };
 const SkipTable kSkip;
 
+// Length of the well-formed UTF-8 sequence starting at `p` (a byte >= 0x80), or 0 when it is not one
+// (Unicode 15, table 3-7: no overlongs, no surrogates, nothing above U+10FFFF).
+int Utf8SequenceLength(const char* p, const char* end) {
+  const auto byte = [&](int i) { return p + i < end ? static_cast<unsigned char>(p[i]) : 0u; };
+  const unsigned b0 = byte(0);
+  const auto continuation = [&](int i, unsigned low = 0x80, unsigned high = 0xBF) {
+    return byte(i) >= low && byte(i) <= high;
+  };
+  if (b0 >= 0xC2 && b0 <= 0xDF) return continuation(1) ? 2 : 0;
+  if (b0 == 0xE0) return continuation(1, 0xA0) && continuation(2) ? 3 : 0;
+  if ((b0 >= 0xE1 && b0 <= 0xEC) || b0 == 0xEE || b0 == 0xEF) return continuation(1) && continuation(2) ? 3 : 0;
+  if (b0 == 0xED) return continuation(1, 0x80, 0x9F) && continuation(2) ? 3 : 0;
+  if (b0 == 0xF0) return continuation(1, 0x90) && continuation(2) && continuation(3) ? 4 : 0;
+  if (b0 >= 0xF1 && b0 <= 0xF3) return continuation(1) && continuation(2) && continuation(3) ? 4 : 0;
+  if (b0 == 0xF4) return continuation(1, 0x80, 0x8F) && continuation(2) && continuation(3) ? 4 : 0;
+  return 0;
+}
+
 void AppendUtf8(uint32_t cp, std::string* out) {
   if (cp < 0x80) {
     out->push_back(static_cast<char>(cp));
@@ -138,8 +156,16 @@ absl::StatusOr<std::string> DecodeStepString(std::string_view raw) {
       continue;
     }
     if (c != '\\') {
-      out.push_back(c);
-      ++p;
+      const int length = static_cast<unsigned char>(c) < 0x80 ? 1 : Utf8SequenceLength(p, end);
+      if (length > 0) {
+        out.append(p, length);
+        p += length;
+      } else {
+        // Raw 8-bit bytes that are not UTF-8 (some exporters write Latin-1 unescaped): read as ISO 8859-1,
+        // so every decoded string is valid UTF-8.
+        AppendUtf8(static_cast<unsigned char>(c), &out);
+        ++p;
+      }
       continue;
     }
     if (p + 1 >= end) return error(p, "lone '\\' at the end");
@@ -189,6 +215,7 @@ absl::StatusOr<std::string> DecodeStepString(std::string_view raw) {
           return error(q - width, "high surrogate without a low one");
         }
         if (cp > 0x10FFFF) return error(q - width, "code point above U+10FFFF");
+        if (cp >= 0xD800 && cp <= 0xDFFF) return error(q - width, "surrogate code point in \\X4\\");
         AppendUtf8(cp, &out);
       }
       if (high_surrogate != 0) return error(q, "high surrogate at the end of \\X2\\");
@@ -218,6 +245,7 @@ bool StepValue::AsNumber(double* out) const {
 struct StepFile::Impl {
   std::string bytes;
   std::vector<std::string> schemas;
+  std::string authoring_application;
   std::vector<StepRecord> records;
   std::vector<std::string> type_names;
   std::vector<std::vector<const StepRecord*>> by_type;
@@ -640,6 +668,21 @@ class Indexer {
             if (v.kind == StepValue::Kind::kString) file_.schemas.push_back(Upper(v.text));
           }
         }
+      } else if (name == "FILE_NAME") {
+        // FILE_NAME(name, time_stamp, author, organization, preprocessor_version, originating_system, ...)
+        std::vector<StepValue> values;
+        ValueParser parser(file_, args, close);
+        if (!(status = parser.ParseList(&values, 0)).ok()) return status;
+        // Revit writes its name as the preprocessor and a build number as the originating system.
+        auto has_letter = [](const std::string& text) {
+          return std::any_of(text.begin(), text.end(), [](char c) { return (c | 0x20) >= 'a' && (c | 0x20) <= 'z'; });
+        };
+        for (size_t i : {size_t{5}, size_t{4}}) {
+          if (values.size() > i && values[i].kind == StepValue::Kind::kString && has_letter(values[i].text)) {
+            file_.authoring_application = values[i].text;
+            break;
+          }
+        }
       }
     }
   }
@@ -766,6 +809,7 @@ absl::StatusOr<StepFile> StepFile::Parse(std::string bytes) {
 }
 
 const std::vector<std::string>& StepFile::schemas() const { return impl_->schemas; }
+const std::string& StepFile::authoring_application() const { return impl_->authoring_application; }
 const std::vector<StepRecord>& StepFile::records() const { return impl_->records; }
 const std::vector<std::string>& StepFile::type_names() const { return impl_->type_names; }
 size_t StepFile::size_bytes() const { return impl_->bytes.size(); }

@@ -86,6 +86,9 @@ class StepFile {
 
   // Schema identifiers of FILE_SCHEMA, e.g. {"IFC4"} or {"IFC2X3"}.
   const std::vector<std::string>& schemas() const;
+  // The application that wrote the file, from FILE_NAME: its originating_system, or its
+  // preprocessor_version when the former holds no name (Revit writes a build number there); may be empty.
+  const std::string& authoring_application() const;
   // Records in file order.
   const std::vector<StepRecord>& records() const;
   // The record #id, or nullptr.

@@ -161,12 +161,15 @@ TEST(StepStringTest, DecodesEveryEscapeToUtf8) {
   EXPECT_EQ(decode("a''b\\\\c"), "a'b\\c");
   EXPECT_EQ(decode("line\\N\\two"), "line\ntwo");
   EXPECT_EQ(decode("raw \xC3\xA4 stays"), "raw \xC3\xA4 stays");
+  // Raw bytes that are not UTF-8 are Latin-1 (an unescaped "Küche"); the result is always UTF-8.
+  EXPECT_EQ(decode("K\xFC" "che"), "K\xC3\xBC" "che");
+  EXPECT_EQ(decode("\xC3(\xED\xA0\x80\xF4\x90"), "\xC3\x83(\xC3\xAD\xC2\xA0\xC2\x80\xC3\xB4\xC2\x90");
   EXPECT_EQ(decode(""), "");
 }
 
 TEST(StepStringTest, BadEscapesAreErrors) {
   for (const char* raw : {"\\X2\\00F\\X0\\", "\\X2\\00FC", "\\X\\G1", "\\Q\\", "end\\", "\\X2\\DC00\\X0\\",
-                          "\\X2\\D83D\\X0\\", "\\X4\\00110000\\X0\\", "\\S\\"}) {
+                          "\\X2\\D83D\\X0\\", "\\X4\\00110000\\X0\\", "\\X4\\0000D800\\X0\\", "\\S\\"}) {
     auto out = DecodeStepString(raw);
     EXPECT_FALSE(out.ok()) << raw;
     EXPECT_EQ(out.status().code(), absl::StatusCode::kInvalidArgument) << raw;

@@ -5,7 +5,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <filesystem>
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
@@ -32,6 +34,10 @@ ServiceProcess::~ServiceProcess() {
     WaitForExit(absl::Seconds(5));
   }
   if (reader_.joinable()) reader_.join();
+  if (!data_dir_.empty()) {
+    std::error_code ignored;
+    std::filesystem::remove_all(data_dir_, ignored);
+  }
 }
 
 absl::Status ServiceProcess::Start(const std::string& binary, const std::vector<std::string>& args,
@@ -50,7 +56,20 @@ absl::Status ServiceProcess::Start(const std::string& binary, const std::vector<
   posix_spawn_file_actions_adddup2(&actions, pipe_fds[1], STDERR_FILENO);
   posix_spawn_file_actions_addclose(&actions, pipe_fds[0]);
   posix_spawn_file_actions_addclose(&actions, pipe_fds[1]);
-  int error = posix_spawn(&pid_, path.c_str(), &actions, nullptr, argv.data(), environ);
+  // Services that keep state (sitenav-bim's --data_dir) get a folder of their own, never the system's.
+  static std::atomic<int> started{0};
+  std::vector<std::string> env_strings;
+  for (char** e = environ; *e != nullptr; ++e) env_strings.emplace_back(*e);
+  if (std::getenv("SITENAV_DATA_DIR") == nullptr) {
+    std::error_code ignored;
+    data_dir_ = absl::StrCat(std::filesystem::temp_directory_path(ignored).string(), "/", binary, "_data_", ::getpid(),
+                             "_", started++);
+    env_strings.push_back("SITENAV_DATA_DIR=" + data_dir_);
+  }
+  std::vector<char*> envp;
+  for (std::string& e : env_strings) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  int error = posix_spawn(&pid_, path.c_str(), &actions, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&actions);
   ::close(pipe_fds[1]);
   if (error != 0) {

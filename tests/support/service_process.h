@@ -58,6 +58,7 @@ class ServiceProcess {
   std::thread reader_;
   mutable std::mutex mutex_;
   std::string stderr_;  // guarded by mutex_
+  std::string data_dir_;  // SITENAV_DATA_DIR given to the process; removed with it
 };
 
 }  // namespace sitenav::testing

@@ -1,5 +1,5 @@
 # build/bin/sitenav: the command-line client of every SiteNav service.
 sitenav_library(sitenav_cli
   SOURCES commands.cc health_command.cc diagnostics_commands.cc bim_command.cc
-  DEPS sitenav_common sitenav_health_proto sitenav_reflection_proto sitenav_bim sitenav_bim_floor_plan)
+  DEPS sitenav_common sitenav_health_proto sitenav_reflection_proto sitenav_bim_ingest)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)

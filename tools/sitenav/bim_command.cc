@@ -1,111 +1,239 @@
-// sitenav bim ingest FILE --out DIR: ingests an IFC file with the BIM library (no service needed) and
-// writes what it found.
-#include <chrono>
+// sitenav bim: ingest IFC files, locally with the BIM library (no service needed) or through a running
+// sitenav-bim, and list or delete the service's buildings.
+//
+//   sitenav bim ingest FILE.ifc --out=DIR                 # local
+//   sitenav bim ingest FILE.ifc --out=DIR --server=bim    # through the service (name or host:port)
+//   sitenav bim list [--server=bim]
+//   sitenav bim delete BUILDING_ID [--server=bim]
+//
+// Both ways of ingesting write the same files: DIR/building.json, DIR/scene_graph.json,
+// DIR/floor_<storey>.png and DIR/world.glb.
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
+#include <memory>
 
 #include "absl/flags/flag.h"
-#include "services/bim_ingest/building_json.h"
-#include "services/bim_ingest/floor_plan.h"
-#include "services/bim_ingest/ifc_model.h"
-#include "services/bim_ingest/scene_graph.h"
-#include "services/bim_ingest/step_reader.h"
+#include "absl/strings/str_cat.h"
+#include "absl/time/time.h"
+#include "common/client.h"
+#include "common/file.h"
+#include "common/status.h"
+#include "grpcpp/client_context.h"
+#include "services/bim_ingest/building_proto.h"
+#include "services/bim_ingest/ingest.h"
+#include "sitenav/v1/bim.grpc.pb.h"
 #include "tools/sitenav/commands.h"
 
-ABSL_FLAG(std::string, out, "",
-          "bim ingest: folder to write building.json, scene_graph.json and floor_<storey>.png into");
+ABSL_FLAG(std::string, out, "", "bim ingest: folder to write building.json, scene_graph.json, floor_<storey>.png and world.glb into");
+ABSL_FLAG(std::string, server, "", "bim: the BIM service to use (a service name or host:port); empty = ingest locally");
+ABSL_FLAG(double, bim_timeout_s, 300, "bim --server: deadline of each call, in seconds (uploads of large files take long)");
+ABSL_FLAG(int, chunk_kb, 1024, "bim ingest --server: size of the upload chunks, in KiB (at most 4096)");
 
 namespace sitenav::cli {
 namespace {
 
-bool WriteFile(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  out.close();
-  if (!out) {
-    std::fprintf(stderr, "sitenav bim: cannot write %s\n", path.c_str());
-    return false;
+namespace fs = std::filesystem;
+
+int Fail(const absl::Status& status) {
+  std::fprintf(stderr, "sitenav bim: %s\n", status.ToString().c_str());
+  return 1;
+}
+
+absl::Status WriteProducts(const fs::path& dir, const bim::IngestedBuilding& b) {
+  std::error_code error;
+  fs::create_directories(dir, error);
+  if (error) return absl::InternalError(absl::StrCat("cannot create ", dir.string(), ": ", error.message()));
+  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir / "building.json", bim::ProtoJson(b.building)));
+  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir / "scene_graph.json", bim::ProtoJson(b.scene_graph)));
+  for (const v1::TopDownImage& plan : b.floor_plans) {
+    const std::string name = absl::StrCat("floor_", plan.storey_index(), ".png");
+    SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir / name, plan.image().data()));
+    std::printf("floor plan   %s: %ux%u px, %.3f m/px, origin (%.2f, %.2f) m\n", name.c_str(), plan.image().width_px(),
+                plan.image().height_px(), plan.geometry().resolution_m(), plan.geometry().top_left().x_m(),
+                plan.geometry().top_left().y_m());
   }
-  return true;
+  if (!b.world_glb.empty()) {
+    SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir / "world.glb", b.world_glb));
+    std::printf("world mesh   world.glb: %llu triangles, %zu bytes\n",
+                static_cast<unsigned long long>(b.world_mesh.triangle_count()), b.world_glb.size());
+  }
+  return absl::OkStatus();
+}
+
+void PrintSummary(const std::string& path, const bim::IngestedBuilding& b, bool already_existed) {
+  const v1::Building& building = b.building;
+  const v1::BuildingStats& s = building.stats();
+  std::printf("%s: %s, %s, length unit %g m, building %s%s\n", path.c_str(), v1::IfcSchema_Name(building.schema()).substr(sizeof("IFC_SCHEMA_") - 1).c_str(),
+              building.authoring_app().empty() ? "unknown application" : building.authoring_app().c_str(),
+              building.file_length_unit_m(), building.building_id().c_str(), already_existed ? " (already ingested)" : "");
+  if (!already_existed) std::printf("ingested in  %.0f ms (parse %.0f ms)\n", b.ingest_time_s * 1000, b.parse_time_s * 1000);
+  std::printf("storeys      %u\n", s.storey_count());
+  std::printf("spaces       %u (rooms %u, hallways %u, staircases %u), %.1f m2\n",
+              s.room_count() + s.hallway_count() + s.staircase_count(), s.room_count(), s.hallway_count(),
+              s.staircase_count(), s.space_area_m2());
+  int passages = 0;
+  for (const v1::Door& door : building.doors()) passages += door.is_open_passage() ? 1 : 0;
+  std::printf("doors        %u (%d open passages), %u exits\n", s.door_count(), passages, s.exit_count());
+  std::printf("connections  %u between spaces through doors and passages\n", s.connection_count());
+  std::printf("windows      %u\ncolumns      %u\nstairs       %u\nwalls        %u\n", s.window_count(), s.column_count(),
+              s.stair_count(), s.wall_count());
+  std::printf("warnings     %d\n", building.warnings_size());
+}
+
+int IngestLocally(const std::string& path) {
+  absl::StatusOr<std::string> bytes = ReadFile(path);
+  if (!bytes.ok()) return Fail(bytes.status());
+  v1::IngestOptions options;
+  options.set_skip_floor_plans(absl::GetFlag(FLAGS_out).empty());
+  options.set_skip_world_mesh(absl::GetFlag(FLAGS_out).empty());
+  absl::StatusOr<bim::IngestedBuilding> b = bim::IngestIfc(*std::move(bytes), fs::path(path).filename().string(), options);
+  if (!b.ok()) return Fail(Annotate(b.status(), path));
+  if (!absl::GetFlag(FLAGS_out).empty()) {
+    absl::Status written = WriteProducts(absl::GetFlag(FLAGS_out), *b);
+    if (!written.ok()) return Fail(written);
+  }
+  PrintSummary(path, *b, false);
+  return 0;
+}
+
+absl::StatusOr<std::unique_ptr<v1::BimService::Stub>> Connect() {
+  std::vector<Target> targets;
+  if (!ResolveTargets({absl::GetFlag(FLAGS_server)}, &targets)) return absl::InvalidArgumentError("--server: bad target");
+  SITENAV_ASSIGN_OR_RETURN(auto channel, NewChannel(targets[0].address));
+  return v1::BimService::NewStub(channel);
+}
+
+void Deadline(grpc::ClientContext& context) { SetDeadline(context, absl::Seconds(absl::GetFlag(FLAGS_bim_timeout_s))); }
+
+// Uploads the file, then fetches every product the local ingestion would have written.
+absl::StatusOr<bool> IngestThroughServer(const std::string& path, bim::IngestedBuilding* out) {
+  SITENAV_ASSIGN_OR_RETURN(std::string bytes, ReadFile(path));
+  SITENAV_ASSIGN_OR_RETURN(auto stub, Connect());
+  const int chunk_kb = absl::GetFlag(FLAGS_chunk_kb);
+  if (chunk_kb < 1 || chunk_kb > 4096) return absl::InvalidArgumentError("--chunk_kb: outside [1, 4096]");
+  const size_t chunk = static_cast<size_t>(chunk_kb) << 10;
+  v1::UploadIfcResponse uploaded;
+  {
+    grpc::ClientContext context;
+    Deadline(context);
+    auto writer = stub->UploadIfc(&context, &uploaded);
+    v1::IfcChunk message;
+    message.mutable_header()->mutable_file()->set_file_name(fs::path(path).filename().string());
+    message.mutable_header()->mutable_file()->set_size_bytes(bytes.size());
+    for (size_t at = 0; at == 0 || at < bytes.size(); at += chunk) {
+      message.set_data(bytes.substr(at, chunk));
+      if (!writer->Write(message)) break;  // the server ended the call; Finish says why
+      message.clear_header();
+    }
+    writer->WritesDone();
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(writer->Finish()));
+  }
+  const v1::IngestResult& result = uploaded.result();
+  const std::string id = result.building().building_id();
+  out->parse_time_s = result.parse_time_s();
+  out->ingest_time_s = result.ingest_time_s();
+  {
+    grpc::ClientContext context;
+    Deadline(context);
+    v1::GetBuildingRequest request;
+    request.set_building_id(id);
+    request.set_view(v1::RESOURCE_VIEW_FULL);
+    v1::GetBuildingResponse response;
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->GetBuilding(&context, request, &response)));
+    out->building = std::move(*response.mutable_building());
+  }
+  if (absl::GetFlag(FLAGS_out).empty()) return result.already_existed();
+  {
+    grpc::ClientContext context;
+    Deadline(context);
+    v1::GetSceneGraphRequest request;
+    request.set_building_id(id);
+    v1::GetSceneGraphResponse response;
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->GetSceneGraph(&context, request, &response)));
+    out->scene_graph = std::move(*response.mutable_scene_graph());
+  }
+  for (int storey = 0; storey < out->building.storeys_size(); ++storey) {
+    grpc::ClientContext context;
+    Deadline(context);
+    v1::GetFloorPlanRequest request;
+    request.set_building_id(id);
+    request.set_storey_index(storey);
+    v1::GetFloorPlanResponse response;
+    grpc::Status status = stub->GetFloorPlan(&context, request, &response);
+    if (status.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
+      std::printf("floor plan   storey %d skipped: %s\n", storey, status.error_message().c_str());
+      continue;
+    }
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(status));
+    out->floor_plans.push_back(std::move(*response.mutable_floor_plan()));
+  }
+  {
+    grpc::ClientContext context;
+    Deadline(context);
+    v1::GetWorldMeshRequest request;
+    request.set_building_id(id);
+    auto reader = stub->GetWorldMesh(&context, request);
+    v1::GetWorldMeshResponse message;
+    while (reader->Read(&message)) {
+      if (message.has_info()) out->world_mesh = message.info();
+      out->world_glb += message.data();
+    }
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(reader->Finish()));
+    if (out->world_glb.size() != out->world_mesh.size_bytes()) {
+      return absl::DataLossError(absl::StrCat("world mesh: got ", out->world_glb.size(), " bytes of ",
+                                              out->world_mesh.size_bytes()));
+    }
+  }
+  return result.already_existed();
 }
 
 int Ingest(const std::string& path) {
-  const auto start = std::chrono::steady_clock::now();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    std::fprintf(stderr, "sitenav bim ingest: cannot read %s\n", path.c_str());
-    return 1;
+  if (absl::GetFlag(FLAGS_server).empty()) return IngestLocally(path);
+  bim::IngestedBuilding b;
+  absl::StatusOr<bool> existed = IngestThroughServer(path, &b);
+  if (!existed.ok()) return Fail(existed.status());
+  if (!absl::GetFlag(FLAGS_out).empty()) {
+    absl::Status written = WriteProducts(absl::GetFlag(FLAGS_out), b);
+    if (!written.ok()) return Fail(written);
   }
-  std::stringstream bytes;
-  bytes << in.rdbuf();
-  auto step = bim::StepFile::Parse(bytes.str());
-  if (!step.ok()) {
-    std::fprintf(stderr, "sitenav bim ingest: %s: %s\n", path.c_str(), std::string(step.status().message()).c_str());
-    return 1;
-  }
-  auto model = bim::ReadBuildingModel(*step);
-  if (!model.ok()) {
-    std::fprintf(stderr, "sitenav bim ingest: %s: %s\n", path.c_str(), std::string(model.status().message()).c_str());
-    return 1;
-  }
-  bim::SceneGraph graph = bim::BuildSceneGraph(*model);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  PrintSummary(path, b, *existed);
+  return 0;
+}
 
-  const std::string out_dir = absl::GetFlag(FLAGS_out);
-  if (!out_dir.empty()) {
-    std::error_code error;
-    std::filesystem::create_directories(out_dir, error);
-    if (error) {
-      std::fprintf(stderr, "sitenav bim ingest: cannot create %s: %s\n", out_dir.c_str(), error.message().c_str());
-      return 1;
+int List() {
+  auto stub = Connect();
+  if (!stub.ok()) return Fail(stub.status());
+  v1::ListBuildingsRequest request;
+  request.set_page_size(1000);
+  do {
+    grpc::ClientContext context;
+    Deadline(context);
+    v1::ListBuildingsResponse response;
+    absl::Status status = FromGrpcStatus((*stub)->ListBuildings(&context, request, &response));
+    if (!status.ok()) return Fail(status);
+    for (const v1::Building& b : response.buildings()) {
+      std::printf("%s  %-28s %u storeys, %u spaces, %u doors  (%s, %llu bytes)\n", b.building_id().c_str(),
+                  b.display_name().c_str(), b.stats().storey_count(),
+                  b.stats().room_count() + b.stats().hallway_count() + b.stats().staircase_count(),
+                  b.stats().door_count(), b.source_file().file_name().c_str(),
+                  static_cast<unsigned long long>(b.source_file().size_bytes()));
     }
-    if (!WriteFile(std::filesystem::path(out_dir) / "building.json", bim::BuildingJson(*model, graph)) ||
-        !WriteFile(std::filesystem::path(out_dir) / "scene_graph.json", bim::SceneGraphJson(*model, graph))) {
-      return 1;
-    }
-    for (int storey = 0; storey < static_cast<int>(model->storeys.size()); ++storey) {
-      auto plan = bim::RenderFloorPlan(*model, graph, storey);
-      if (!plan.ok()) {
-        std::printf("floor plan   storey %d skipped: %s\n", storey, std::string(plan.status().message()).c_str());
-        continue;
-      }
-      const std::string name = "floor_" + std::to_string(storey) + ".png";
-      if (!WriteFile(std::filesystem::path(out_dir) / name, plan->png)) return 1;
-      std::printf("floor plan   %s: %dx%d px, %.3f m/px, origin (%.2f, %.2f) m\n", name.c_str(), plan->width_px,
-                  plan->height_px, plan->metres_per_pixel, plan->origin_m.x(), plan->origin_m.y());
-    }
-  }
+    request.set_page_token(response.next_page_token());
+  } while (!request.page_token().empty());
+  return 0;
+}
 
-  int kinds[3] = {0, 0, 0};
-  for (bim::SpaceKind kind : graph.space_kinds) ++kinds[static_cast<int>(kind)];
-  int interior = 0, exits = 0, unassigned = 0, passages = 0, by_geometry = 0;
-  for (const bim::DoorConnection& c : graph.connections) {
-    if (c.is_virtual) {
-      ++passages;
-    } else if (c.space_b < 0) {
-      ++(c.to_outside ? exits : unassigned);
-    } else {
-      ++interior;
-    }
-    by_geometry += c.source == bim::ConnectionSource::kGeometry ? 1 : 0;
-  }
-  size_t flights = 0;
-  for (const bim::Stair& stair : model->stairs) flights += stair.flights.size();
-  std::printf("%s: %s, length unit %g m, read in %.0f ms\n", path.c_str(), model->schema.c_str(), model->length_unit_m,
-              seconds * 1000);
-  std::printf("storeys      %zu\n", model->storeys.size());
-  std::printf("spaces       %zu (rooms %d, hallways %d, staircases %d)\n", model->spaces.size(), kinds[0], kinds[1],
-              kinds[2]);
-  std::printf("doors        %zu\n", model->doors.size());
-  std::printf("connections  %d between spaces, %d exits, %d to areas in no space, %d open passages (%d found by geometry)\n",
-              interior, exits, unassigned, passages, by_geometry);
-  std::printf("windows      %zu\ncolumns      %zu\n", model->windows.size(), model->columns.size());
-  std::printf("stairs       %zu (%zu flights), %zu storey links\n", model->stairs.size(), flights,
-              graph.stair_connections.size());
-  std::printf("warnings     %zu\n", model->warnings.size() + graph.warnings.size());
-  if (!out_dir.empty()) std::printf("wrote        %s/building.json, %s/scene_graph.json\n", out_dir.c_str(), out_dir.c_str());
+int Delete(const std::string& id) {
+  auto stub = Connect();
+  if (!stub.ok()) return Fail(stub.status());
+  grpc::ClientContext context;
+  Deadline(context);
+  v1::DeleteBuildingRequest request;
+  request.set_building_id(id);
+  v1::DeleteBuildingResponse response;
+  absl::Status status = FromGrpcStatus((*stub)->DeleteBuilding(&context, request, &response));
+  if (!status.ok()) return Fail(status);
+  std::printf("deleted %s\n", id.c_str());
   return 0;
 }
 
@@ -113,7 +241,18 @@ int Ingest(const std::string& path) {
 
 int RunBim(const std::vector<std::string>& args) {
   if (args.size() == 2 && args[0] == "ingest") return Ingest(args[1]);
-  std::fprintf(stderr, "usage: sitenav bim ingest FILE.ifc [--out=DIR]\n");
+  if (args.size() == 1 && args[0] == "list") {
+    if (absl::GetFlag(FLAGS_server).empty()) absl::SetFlag(&FLAGS_server, "bim");
+    return List();
+  }
+  if (args.size() == 2 && args[0] == "delete") {
+    if (absl::GetFlag(FLAGS_server).empty()) absl::SetFlag(&FLAGS_server, "bim");
+    return Delete(args[1]);
+  }
+  std::fprintf(stderr,
+               "usage: sitenav bim ingest FILE.ifc [--out=DIR] [--server=bim|HOST:PORT]\n"
+               "       sitenav bim list [--server=...]\n"
+               "       sitenav bim delete BUILDING_ID [--server=...]\n");
   return 2;
 }
 

@@ -16,8 +16,8 @@ const std::vector<Command>& Commands() {
        RunInfo},
       {"ping", "measure round trips to a server (Diagnostics.Ping)", "SERVICE|HOST:PORT", RunPing},
       {"reflect", "list the gRPC services a server offers (server reflection)", "SERVICE|HOST:PORT", RunReflect},
-      {"bim", "ingest an IFC file locally: building model, codes, scene graph (JSON) and a summary",
-       "ingest FILE.ifc [--out=DIR]", RunBim},
+      {"bim", "ingest an IFC file (locally, or through the service with --server); list or delete buildings",
+       "ingest FILE.ifc [--out=DIR] [--server=bim|HOST:PORT] | list | delete BUILDING_ID", RunBim},
   };
   return *commands;
 }
