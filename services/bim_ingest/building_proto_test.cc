@@ -110,6 +110,8 @@ TEST(BuildingProtoTest, SampleBuildingHasItsStatedStatistics) {
   EXPECT_EQ(building.building_id(), Sha256Hex(*bytes));
   EXPECT_EQ(building.schema(), v1::IFC_SCHEMA_IFC4);
   EXPECT_EQ(building.file_length_unit_m(), 1.0);
+  // The generator writes nothing a reader has to work around.
+  for (const v1::IngestWarning& w : building.warnings()) ADD_FAILURE() << w.message();
   const v1::BuildingStats& s = building.stats();
   EXPECT_EQ(s.storey_count(), 3u);
   EXPECT_EQ(s.hallway_count(), 7u);

@@ -1188,6 +1188,7 @@ class ModelReader {
     enum RepresentationKind { kBody, kFallback, kFootprint, kBox, kKinds };
     static constexpr const char* kPrefix[kKinds] = {"", "", "FootPrint:", "Box:"};
     Shape shapes[kKinds];
+    bool has_body = false;  // a Body (or fallback) representation, usable or not
     if (shape && shape.type == "IFCPRODUCTDEFINITIONSHAPE") {
       for (uint64_t rep_id : Refs(*shape.args, 2)) {
         Entity rep = Get(rep_id);
@@ -1206,6 +1207,7 @@ class ModelReader {
           kind = kFallback;
         }
         if (kind == kKinds) continue;
+        has_body = has_body || kind == kBody || kind == kFallback;
         for (uint64_t item : Refs(*rep.args, 3)) {
           Shape part;
           AddItem(item, *rep.record, placement, 0, &part, "");
@@ -1227,7 +1229,10 @@ class ModelReader {
       Warn(absl::StrCat(Where(record), " has no usable representation"));
       return solid;
     }
-    if (plan == &shapes[kFootprint]) Warn(absl::StrCat(Where(record), ": body unusable; plan read from its FootPrint"));
+    // A product drawn only as a FootPrint (a stair whose flights carry the body) is no problem.
+    if (plan == &shapes[kFootprint] && has_body) {
+      Warn(absl::StrCat(Where(record), ": body unusable; plan read from its FootPrint"));
+    }
     // To metres; tiles of several items merge into one outline where they share edges.
     std::vector<Polygon2> polygons;
     for (const Polygon2& p : plan->polygons) {
