@@ -23,3 +23,13 @@ find_program(SITENAV_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 find_path(SITENAV_GRPC_PROTO_DIR grpc/health/v1/health.proto
           PATHS /usr/share/grpc-proto REQUIRED
           DOC "Folder holding grpc/health/v1/health.proto (Debian package grpc-proto)")
+
+# Recast/Detour (librecast-dev) ships headers and libraries only, no CMake or pkg-config file: imported
+# targets named as upstream's recastnavigation-config.cmake names them, so a newer install drops in.
+find_path(SITENAV_RECAST_INCLUDE_DIR Recast.h PATH_SUFFIXES recastnavigation REQUIRED)
+foreach(component Recast Detour)
+  find_library(SITENAV_${component}_LIBRARY ${component} REQUIRED)
+  add_library(RecastNavigation::${component} UNKNOWN IMPORTED)
+  set_target_properties(RecastNavigation::${component} PROPERTIES
+    IMPORTED_LOCATION ${SITENAV_${component}_LIBRARY} INTERFACE_INCLUDE_DIRECTORIES ${SITENAV_RECAST_INCLUDE_DIR})
+endforeach()

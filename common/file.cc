@@ -91,4 +91,27 @@ absl::Status WriteFileAtomically(const std::filesystem::path& path, std::string_
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::filesystem::path> PathInsideFolder(const std::filesystem::path& root, const std::string& relative,
+                                                       std::string_view field) {
+  const std::string name(field);
+  if (relative.empty()) return absl::InvalidArgumentError(absl::StrCat(name, ": required"));
+  const std::filesystem::path path(relative);
+  if (path.is_absolute()) {
+    return absl::InvalidArgumentError(absl::StrCat(name, ": '", relative, "' must be relative to the data folder"));
+  }
+  for (const std::filesystem::path& part : path) {
+    if (part == "..") return absl::InvalidArgumentError(absl::StrCat(name, ": '", relative, "' must not contain '..'"));
+  }
+  std::error_code error;
+  const std::filesystem::path base = std::filesystem::weakly_canonical(root, error);
+  const std::filesystem::path full = std::filesystem::weakly_canonical(root / path, error);
+  if (error) return absl::InvalidArgumentError(absl::StrCat(name, ": '", relative, "': ", error.message()));
+  // Symbolic links must not lead out either.
+  const std::string base_text = base.string() + "/";
+  if (full.string().compare(0, base_text.size(), base_text) != 0) {
+    return absl::InvalidArgumentError(absl::StrCat(name, ": '", relative, "' leads out of the data folder"));
+  }
+  return full;
+}
+
 }  // namespace sitenav

@@ -26,6 +26,11 @@ absl::StatusOr<std::string> ReadFile(const std::filesystem::path& path,
 // readers see the old file or the new one, never a part.
 absl::Status WriteFileAtomically(const std::filesystem::path& path, std::string_view bytes);
 
+// The path of `relative` inside `root`, for file names that come from requests: INVALID_ARGUMENT naming
+// `field` when it is empty, absolute, contains "..", or leads out of `root` through a symbolic link.
+absl::StatusOr<std::filesystem::path> PathInsideFolder(const std::filesystem::path& root, const std::string& relative,
+                                                       std::string_view field);
+
 }  // namespace sitenav
 
 #endif  // SITENAV_COMMON_FILE_H_

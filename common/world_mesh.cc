@@ -276,7 +276,8 @@ absl::Status ReadExtras(const Value& extras, WorldMesh* mesh) {
 }
 
 // Appends the triangles of one primitive to `mesh`.
-absl::Status ReadPrimitive(const tinygltf::Model& model, const tinygltf::Primitive& primitive, WorldMesh* mesh) {
+absl::Status ReadPrimitive(const tinygltf::Model& model, const tinygltf::Primitive& primitive, GlbUpAxis up_axis,
+                           WorldMesh* mesh) {
   // tinygltf reads an absent mode as -1; glTF's default is TRIANGLES.
   if (primitive.mode != TINYGLTF_MODE_TRIANGLES && primitive.mode != -1) {
     return absl::InvalidArgumentError(absl::StrCat("primitive mode ", primitive.mode, " is not TRIANGLES"));
@@ -318,7 +319,7 @@ absl::Status ReadPrimitive(const tinygltf::Model& model, const tinygltf::Primiti
   for (size_t v = 0; v < positions.count(); ++v) {
     const Eigen::Vector3f p(positions.Get(v, 0), positions.Get(v, 1), positions.Get(v, 2));
     if (!p.allFinite()) return absl::InvalidArgumentError(absl::StrCat("POSITION ", v, " is not finite"));
-    mesh->vertices.push_back(FromGltf(p));
+    mesh->vertices.push_back(up_axis == GlbUpAxis::kY ? FromGltf(p) : p);
   }
   for (size_t t = 0; t < indices.count() / 3; ++t) {
     Eigen::Vector3i triangle;
@@ -476,7 +477,7 @@ absl::StatusOr<std::string> EncodeGlb(const WorldMesh& mesh) {
   return out.str();
 }
 
-absl::StatusOr<WorldMesh> DecodeGlb(std::string_view glb) {
+absl::StatusOr<WorldMesh> DecodeGlb(std::string_view glb, GlbUpAxis up_axis) {
   if (glb.size() < 20 || glb.substr(0, 4) != "glTF") return absl::InvalidArgumentError("not a GLB (no glTF header)");
   if (glb.size() > std::numeric_limits<unsigned int>::max()) return absl::InvalidArgumentError("GLB larger than 4 GB");
 
@@ -500,7 +501,7 @@ absl::StatusOr<WorldMesh> DecodeGlb(std::string_view glb) {
   SITENAV_RETURN_IF_ERROR(ReadExtras(model.asset.extras, &mesh));
   if (model.meshes[0].primitives.empty()) return absl::InvalidArgumentError("GLB mesh has no primitive");
   for (const tinygltf::Primitive& primitive : model.meshes[0].primitives) {
-    SITENAV_RETURN_IF_ERROR(ReadPrimitive(model, primitive, &mesh));
+    SITENAV_RETURN_IF_ERROR(ReadPrimitive(model, primitive, up_axis, &mesh));
   }
   // What EncodeGlb accepts, DecodeGlb returns: ids that name a class and an instance.
   SITENAV_RETURN_IF_ERROR(CheckMesh(mesh));

@@ -58,11 +58,16 @@ struct WorldMesh {
 // triangle arrays of the wrong length, a class id not in `classes`).
 absl::StatusOr<std::string> EncodeGlb(const WorldMesh& mesh);
 
+// Which axis of a GLB's positions points up. glTF says Y (EncodeGlb, Habitat scenes); some tools write
+// Z-up files regardless.
+enum class GlbUpAxis { kY, kZ };
+
 // The mesh of a GLB written by EncodeGlb (or any GLB with indexed triangles; missing _CLASS_ID /
-// _INSTANCE_ID read as 0): the triangle primitives of its first mesh, node transforms not applied.
+// _INSTANCE_ID read as 0): the triangle primitives of its first mesh, node transforms not applied, in
+// the world frame (Z up): a Y-up position (x, y, z) becomes (x, -z, y), a Z-up one is kept as it is.
 // INVALID_ARGUMENT naming what is wrong for bytes that are not such a GLB; it never reads files named
 // by URIs in the GLB.
-absl::StatusOr<WorldMesh> DecodeGlb(std::string_view glb);
+absl::StatusOr<WorldMesh> DecodeGlb(std::string_view glb, GlbUpAxis up_axis = GlbUpAxis::kY);
 
 }  // namespace sitenav
 

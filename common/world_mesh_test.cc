@@ -161,6 +161,27 @@ TEST(WorldMeshTest, GlbIsYUpWithIdsAsVertexAttributes) {
   EXPECT_EQ(model.asset.extras.Get("sitenav_classes").ArrayLen(), 2u);
 }
 
+// A Z-up GLB (positions already in the world frame) keeps its coordinates; read as Y-up it would not.
+TEST(WorldMeshTest, ZUpGlbKeepsItsCoordinates) {
+  const std::string z_up = Tamper(SampleGlb(), [](tinygltf::Model& model) {
+    const tinygltf::Accessor& position = model.accessors[model.meshes[0].primitives[0].attributes.at("POSITION")];
+    const tinygltf::BufferView& view = model.bufferViews[position.bufferView];
+    unsigned char* data = model.buffers[view.buffer].data.data() + view.byteOffset + position.byteOffset;
+    for (size_t v = 0; v < position.count; ++v) {
+      float p[3];
+      std::memcpy(p, data + 12 * v, sizeof p);
+      const float world[3] = {p[0], -p[2], p[1]};  // glTF (x, y, z) is world (x, -z, y)
+      std::memcpy(data + 12 * v, world, sizeof world);
+    }
+  });
+  auto mesh = DecodeGlb(z_up, GlbUpAxis::kZ);
+  ASSERT_TRUE(mesh.ok()) << mesh.status();
+  ExpectSameMeshData(SampleMesh(), *mesh);
+  auto as_y_up = DecodeGlb(z_up);
+  ASSERT_TRUE(as_y_up.ok()) << as_y_up.status();
+  EXPECT_FALSE(as_y_up->vertices[0].isApprox(SampleMesh().vertices[0], 1e-3f));
+}
+
 TEST(WorldMeshTest, EncodeRejectsInconsistentMeshes) {
   const std::pair<const char*, std::function<void(WorldMesh&)>> cases[] = {
       {"vertex index", [](WorldMesh& m) { m.triangles[3][1] = 999; }},

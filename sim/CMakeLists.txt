@@ -4,5 +4,33 @@ include(world.cmake OPTIONAL)
 include(render.cmake OPTIONAL)
 include(navmesh.cmake OPTIONAL)
 
+# The worlds sessions run in: uploaded GLBs, GLBs of the data folder, BIM world meshes.
+sitenav_library(sitenav_sim_worlds SOURCES world_library.cc
+                DEPS sitenav_world_mesh sitenav_proto absl::status absl::statusor absl::time
+                PRIVATE_DEPS sitenav_common sitenav_sha256 gRPC::grpc++)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(sim_world_library_test SOURCES world_library_test.cc DEPS sitenav_sim_worlds sitenav_bim_service
+               sitenav_common)
+  target_compile_definitions(sim_world_library_test PRIVATE
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+endif()
+
+# Robot profiles <-> sitenav.v1.RobotProfile.
+sitenav_library(sitenav_sim_profile_proto SOURCES profile_proto.cc DEPS sitenav_sim_world sitenav_proto
+                PRIVATE_DEPS sitenav_geometry_proto sitenav_common)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(sim_profile_proto_test SOURCES profile_proto_test.cc DEPS sitenav_sim_profile_proto)
+endif()
+
+# A session: world, motion, cameras, navmesh, odometry, video buffer; the bounded registry.
+sitenav_library(sitenav_sim_session SOURCES session.cc
+                DEPS sitenav_sim_world sitenav_sim_navmesh sitenav_sim_render sitenav_sim_worlds
+                PRIVATE_DEPS sitenav_common)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(sim_session_test SOURCES session_test.cc DEPS sitenav_sim_session sitenav_bim_ingest TIMEOUT 300)
+  target_compile_definitions(sim_session_test PRIVATE
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+endif()
+
 # sitenav-sim: the simulator service.
 sitenav_executable(sitenav-sim SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto)

@@ -82,26 +82,6 @@ absl::Status CheckBuildingId(const std::string& id) {
   return absl::OkStatus();
 }
 
-// A path inside `root` for a request's relative path; INVALID_ARGUMENT for anything that leaves it.
-absl::StatusOr<fs::path> DataFolderPath(const fs::path& root, const std::string& relative) {
-  if (relative.empty()) return absl::InvalidArgumentError("path: required");
-  const fs::path path(relative);
-  if (path.is_absolute()) return absl::InvalidArgumentError(absl::StrCat("path: '", relative, "' must be relative to the data folder"));
-  for (const fs::path& part : path) {
-    if (part == "..") return absl::InvalidArgumentError(absl::StrCat("path: '", relative, "' must not contain '..'"));
-  }
-  std::error_code error;
-  const fs::path base = fs::weakly_canonical(root, error);
-  const fs::path full = fs::weakly_canonical(root / path, error);
-  if (error) return absl::InvalidArgumentError(absl::StrCat("path: '", relative, "': ", error.message()));
-  // Symbolic links must not lead out either.
-  const std::string base_text = base.string() + "/";
-  if (full.string().compare(0, base_text.size(), base_text) != 0) {
-    return absl::InvalidArgumentError(absl::StrCat("path: '", relative, "' leads out of the data folder"));
-  }
-  return full;
-}
-
 }  // namespace
 
 BimServiceOptions BimServiceOptions::FromFlags() {
@@ -239,7 +219,7 @@ grpc::Status BimServiceImpl::UploadIfc(grpc::ServerContext* context, grpc::Serve
 grpc::Status BimServiceImpl::IngestIfc(grpc::ServerContext*, const v1::IngestIfcRequest* request,
                                        v1::IngestIfcResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(fs::path path, DataFolderPath(options_.data_dir, request->path()));
+    SITENAV_ASSIGN_OR_RETURN(fs::path path, PathInsideFolder(options_.data_dir, request->path(), "path"));
     absl::StatusOr<std::string> bytes = ReadFile(path, options_.max_file_bytes);
     if (absl::IsNotFound(bytes.status())) {
       return absl::NotFoundError(absl::StrCat("path: no file '", request->path(), "' in the data folder"));

@@ -2,3 +2,18 @@
 sitenav_executable(bim_ingest_bench SOURCES bim_ingest_bench.cc DEPS sitenav_bim)
 target_compile_definitions(bim_ingest_bench PRIVATE SITENAV_IFC_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/ifc"
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+
+# The simulator's CPU renderer (issue 4 targets: 640x480 at 200 fps, 1280x720 at 80 fps on one core).
+sitenav_executable(sim_render_bench SOURCES sim_render_bench.cc DEPS sitenav_sim_render_test_scenes)
+target_compile_definitions(sim_render_bench PRIVATE
+                           SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+
+# The simulator's navmesh: build time and query latency on the sample building.
+sitenav_executable(sim_navmesh_bench SOURCES sim_navmesh_bench.cc DEPS sitenav_sim_navmesh sitenav_bim_world_mesh)
+target_compile_definitions(sim_navmesh_bench PRIVATE
+                           SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+
+# The simulator's physics: ms per action (sweeps, ground following) on the sample building with clutter.
+sitenav_executable(sim_motion_bench SOURCES sim_motion_bench.cc DEPS sitenav_sim_world sitenav_sim_render_test_scenes)
+target_compile_definitions(sim_motion_bench PRIVATE
+                           SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")

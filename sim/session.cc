@@ -1,0 +1,336 @@
+#include "sim/session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/status.h"
+
+namespace sitenav::sim {
+namespace {
+
+bool Finite(const Pose& pose) { return pose.position.allFinite() && std::isfinite(pose.yaw_rad); }
+
+double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+}  // namespace
+
+NavmeshConfig NavmeshConfigFor(const RobotProfile& profile) {
+  NavmeshConfig config;
+  config.agent_radius_m = profile.body_radius_m;
+  config.agent_height_m = profile.body_height_m;
+  config.max_climb_m = profile.max_step_height_m;
+  if (profile.max_slope_rad > 0) config.max_slope_rad = profile.max_slope_rad;
+  return config;
+}
+
+absl::StatusOr<std::shared_ptr<const Navmesh>> NavmeshCache::Get(const LoadedWorld& world,
+                                                                const NavmeshConfig& config) {
+  const std::string key = absl::StrFormat("%s/%.4f/%.4f/%.4f/%.4f", world.world_id, config.agent_radius_m,
+                                          config.agent_height_m, config.max_climb_m, config.max_slope_rad);
+  // Built under the lock: two sessions asking for the same navmesh at once get one build.
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = navmeshes_.find(key);
+  if (it != navmeshes_.end()) return it->second;
+  SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<Navmesh> built, Navmesh::Build(world.mesh, config));
+  std::shared_ptr<const Navmesh> shared(std::move(built));
+  navmeshes_.emplace(key, shared);
+  return shared;
+}
+
+std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
+  std::map<uint32_t, VisibleInstance> seen;
+  for (int y = 0; y < images.height_px; ++y) {
+    for (int x = 0; x < images.width_px; ++x) {
+      const size_t i = static_cast<size_t>(y) * images.width_px + x;
+      const uint32_t id = images.instance_id[i];
+      if (id == 0) continue;
+      auto [it, fresh] = seen.try_emplace(id);
+      VisibleInstance& v = it->second;
+      const float depth = images.depth_m[i];
+      if (fresh) {
+        v = {id, images.class_id[i], 0, x, y, x + 1, y + 1, depth};
+      }
+      ++v.pixel_count;
+      v.x_min = std::min(v.x_min, x);
+      v.y_min = std::min(v.y_min, y);
+      v.x_max = std::max(v.x_max, x + 1);
+      v.y_max = std::max(v.y_max, y + 1);
+      if (depth > 0 && (v.min_depth_m == 0 || depth < v.min_depth_m)) v.min_depth_m = depth;
+    }
+  }
+  std::vector<VisibleInstance> out;
+  for (auto& [id, v] : seen) out.push_back(v);
+  return out;
+}
+
+SimSession::SimSession(SessionConfig config, std::unique_ptr<World> world, std::shared_ptr<const Navmesh> navmesh,
+                       MotionModel motion)
+    : config_(std::move(config)),
+      world_(std::move(world)),
+      navmesh_(std::move(navmesh)),
+      motion_(std::move(motion)),
+      noise_(config_.seed) {
+  RasterizerOptions options;
+  options.threads = std::max(1, config_.render_threads);
+  renderer_ = std::make_unique<CpuRasterizer>(world_->mesh(), options);
+}
+
+SimSession::~SimSession() = default;
+
+absl::StatusOr<std::unique_ptr<SimSession>> SimSession::Create(SessionConfig config, NavmeshCache* navmeshes) {
+  if (!IsSessionId(config.session_id)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("session_id: '", config.session_id.substr(0, 130), "' is not 1-128 characters of [A-Za-z0-9._-]"));
+  }
+  if (config.world == nullptr) return absl::InvalidArgumentError("world: required");
+  if (config.video_buffer_frames < 1 || config.video_buffer_frames > 1000) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("motion.video_buffer_frames: ", config.video_buffer_frames, " is outside [1, 1000]"));
+  }
+  if (!(config.odometry_position_noise_m >= 0) || !(config.odometry_yaw_noise_rad >= 0) ||
+      !std::isfinite(config.odometry_position_noise_m) || !std::isfinite(config.odometry_yaw_noise_rad)) {
+    return absl::InvalidArgumentError("motion: odometry noise must be finite and not negative");
+  }
+  SITENAV_RETURN_IF_ERROR(Annotate(ValidateRobotProfile(config.profile), "robot_profile"));
+  SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<World> world, World::Create(config.world->mesh));
+  SITENAV_ASSIGN_OR_RETURN(MotionModel motion, MotionModel::Create(world.get(), config.profile, config.motion));
+  SITENAV_ASSIGN_OR_RETURN(std::shared_ptr<const Navmesh> navmesh,
+                           navmeshes->Get(*config.world, NavmeshConfigFor(config.profile)));
+  return std::unique_ptr<SimSession>(
+      new SimSession(std::move(config), std::move(world), std::move(navmesh), std::move(motion)));
+}
+
+void SimSession::UpdateDerived() {
+  const Eigen::Vector3d& p = state_.robot.pose.position;
+  std::optional<WorldHit> ground = world_->CastRay(p + Eigen::Vector3d(0, 0, 0.1), p - Eigen::Vector3d(0, 0, 5.0));
+  state_.storey = -1;
+  if (ground && ground->instance_id > 0 && ground->instance_id <= world_->mesh().instances.size()) {
+    state_.storey = world_->mesh().instances[ground->instance_id - 1].storey;
+  }
+}
+
+absl::StatusOr<SessionState> SimSession::Place(const PlaceRequest& request) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::optional<RobotState> placed;
+  if (request.pose.has_value()) {
+    Pose pose = *request.pose;
+    if (!Finite(pose)) return absl::InvalidArgumentError("pose: not finite");
+    if (request.snap_to_navmesh) {
+      SITENAV_ASSIGN_OR_RETURN(SnappedPoint snapped, navmesh_->Snap(pose.position, 1.0));
+      if (!snapped.found) return absl::InvalidArgumentError("pose: no navigable point within 1 m");
+      pose.position = snapped.point;
+    }
+    SITENAV_ASSIGN_OR_RETURN(RobotState state, motion_.Place(pose, request.mode));
+    placed = state;
+  } else if (request.random_seed.has_value()) {
+    // Navigable points of the largest island; a few may still be refused (under a low beam): try on.
+    SampleFilter filter;
+    filter.island = 0;
+    SITENAV_ASSIGN_OR_RETURN(std::vector<SnappedPoint> points,
+                             navmesh_->SampleNavigablePoints(32, *request.random_seed, filter));
+    std::mt19937_64 yaw_rng(*request.random_seed);
+    for (const SnappedPoint& point : points) {
+      const double yaw = std::uniform_real_distribution<double>(-M_PI, M_PI)(yaw_rng);
+      absl::StatusOr<RobotState> state = motion_.Place({point.point, yaw}, request.mode);
+      if (state.ok()) {
+        placed = *state;
+        break;
+      }
+    }
+    if (!placed) return absl::FailedPreconditionError("no navigable pose found for the robot on the largest island");
+  } else {
+    return absl::InvalidArgumentError("placement: a pose or a random_seed is required");
+  }
+  const SessionState previous = state_;
+  state_ = SessionState();
+  state_.robot = *placed;
+  if (previous.placed && !request.reset_world) {
+    // Counters run on unless the world is reset.
+    RobotState& r = state_.robot;
+    const RobotState& p = previous.robot;
+    r.step_count = p.step_count;
+    r.collision_count = p.collision_count;
+    r.distance_m = p.distance_m;
+    r.climbed_m = p.climbed_m;
+    r.sim_time_s = p.sim_time_s;
+    r.land_time_s = p.land_time_s;
+    r.air_time_s = p.air_time_s;
+    r.mode_switches = p.mode_switches;
+    r.land_energy_j = p.land_energy_j;
+    r.air_energy_j = p.air_energy_j;
+    r.switch_energy_j = p.switch_energy_j;
+  }
+  if (request.reset_world) video_.clear();
+  state_.odometry = state_.robot.pose;
+  state_.placed = true;
+  UpdateDerived();
+  return state_;
+}
+
+absl::StatusOr<StepOutcome> SimSession::Step(const std::vector<Action>& actions, const StepOptions& options) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!state_.placed) return absl::FailedPreconditionError("the robot is not placed yet: call PlaceRobot first");
+  if (options.expected_step_count && *options.expected_step_count != state_.robot.step_count) {
+    return absl::FailedPreconditionError(absl::StrCat("expected_step_count: ", *options.expected_step_count,
+                                                      ", but the session is at step ", state_.robot.step_count));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  StepOutcome out;
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  for (Action action : actions) {
+    ActionOutcome result;
+    result.action = action;
+    if (state_.stopped) {
+      result.refusal_reason = "the robot stopped (ACTION_STOP); place it again to go on";
+      out.results.push_back(result);
+      continue;
+    }
+    const Pose before = state_.robot.pose;
+    result = motion_.Step(action, &state_.robot);
+    if (result.executed && action == Action::kStop) state_.stopped = true;
+    if (result.executed) {
+      // Odometry: the true motion in the body frame, applied to the odometry pose, plus noise that
+      // grows with distance and angle (dead reckoning drifts).
+      const Pose& after = state_.robot.pose;
+      const Eigen::Vector3d world_delta = after.position - before.position;
+      const Eigen::Vector3d body_delta = Eigen::AngleAxisd(-before.yaw_rad, Eigen::Vector3d::UnitZ()) * world_delta;
+      const double turned = WrapAngle(after.yaw_rad - before.yaw_rad);
+      Eigen::Vector3d noise = Eigen::Vector3d::Zero();
+      double yaw_noise = 0.0;
+      if (config_.odometry_position_noise_m > 0 && world_delta.norm() > 0) {
+        const double sigma = config_.odometry_position_noise_m * world_delta.norm();
+        noise = Eigen::Vector3d(sigma * gauss(noise_), sigma * gauss(noise_), 0.0);
+      }
+      if (config_.odometry_yaw_noise_rad > 0 && turned != 0) {
+        yaw_noise = config_.odometry_yaw_noise_rad * std::abs(turned) * gauss(noise_);
+      }
+      state_.odometry.position += Eigen::AngleAxisd(state_.odometry.yaw_rad, Eigen::Vector3d::UnitZ()) * body_delta + noise;
+      state_.odometry.yaw_rad = WrapAngle(state_.odometry.yaw_rad + turned + yaw_noise);
+    }
+    out.results.push_back(result);
+    if (options.stop_on_collision && result.collided) break;
+  }
+  UpdateDerived();
+  out.state = state_;
+  out.physics_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+absl::StatusOr<std::vector<CameraRender>> SimSession::Render(const std::vector<std::string>& camera_names,
+                                                             const std::optional<Pose>& pose_override, bool record) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!pose_override && !state_.placed) {
+    return absl::FailedPreconditionError("the robot is not placed yet: call PlaceRobot or give a pose");
+  }
+  if (pose_override && !Finite(*pose_override)) return absl::InvalidArgumentError("pose_override: not finite");
+  const Pose pose = pose_override ? *pose_override : state_.robot.pose;
+  std::vector<const CameraSpec*> cameras;
+  for (const std::string& name : camera_names) {
+    auto it = std::find_if(config_.profile.cameras.begin(), config_.profile.cameras.end(),
+                           [&name](const CameraSpec& c) { return c.name == name; });
+    if (it == config_.profile.cameras.end()) {
+      return absl::NotFoundError(absl::StrCat("camera_names: robot '", config_.profile.name, "' has no camera '", name, "'"));
+    }
+    cameras.push_back(&*it);
+  }
+  if (cameras.empty()) {
+    for (const CameraSpec& c : config_.profile.cameras) cameras.push_back(&c);
+  }
+  std::vector<CameraRender> out;
+  for (const CameraSpec* spec : cameras) {
+    CameraRender render;
+    render.camera = spec;
+    PinholeCamera camera;
+    camera.width_px = static_cast<int>(spec->width_px);
+    camera.height_px = static_cast<int>(spec->height_px);
+    camera.hfov_rad = spec->hfov_rad;
+    camera.min_depth_m = spec->min_depth_m;
+    camera.max_depth_m = spec->max_depth_m;
+    camera.world_from_camera = CameraPose(pose.position.head<2>(), pose.position.z(), pose.yaw_rad, spec->mount_position,
+                                          spec->mount_yaw_rad, spec->pitch_down_rad);
+    render.world_from_camera = camera.world_from_camera;
+    renderer_->Render(camera, &render.images);
+    if (record) {
+      RenderTargets frame;
+      frame.width_px = render.images.width_px;
+      frame.height_px = render.images.height_px;
+      frame.rgb = render.images.rgb;
+      auto& buffer = video_[spec->name];
+      buffer.emplace_back(state_.robot.step_count, std::move(frame));
+      while (buffer.size() > static_cast<size_t>(config_.video_buffer_frames)) buffer.pop_front();
+    }
+    out.push_back(std::move(render));
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<std::pair<uint32_t, RenderTargets>>> SimSession::VideoBuffer(const std::string& camera_name,
+                                                                                      size_t max_frames) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const bool known = std::any_of(config_.profile.cameras.begin(), config_.profile.cameras.end(),
+                                 [&](const CameraSpec& c) { return c.name == camera_name; });
+  if (!known) {
+    return absl::NotFoundError(absl::StrCat("camera_name: robot '", config_.profile.name, "' has no camera '", camera_name, "'"));
+  }
+  std::vector<std::pair<uint32_t, RenderTargets>> frames;
+  auto it = video_.find(camera_name);
+  if (it == video_.end()) return frames;
+  const size_t count = max_frames == 0 ? it->second.size() : std::min(max_frames, it->second.size());
+  frames.assign(it->second.end() - static_cast<std::ptrdiff_t>(count), it->second.end());
+  return frames;
+}
+
+SessionState SimSession::state() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return state_;
+}
+
+bool IsSessionId(const std::string& id) {
+  if (id.empty() || id.size() > 128) return false;
+  return std::all_of(id.begin(), id.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+  });
+}
+
+absl::Status SessionRegistry::Add(std::shared_ptr<SimSession> session) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::string& id = session->config().session_id;
+  if (sessions_.count(id)) return absl::AlreadyExistsError(absl::StrCat("session_id: session '", id, "' exists"));
+  if (sessions_.size() >= max_sessions_) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("the simulator holds its maximum of ", max_sessions_, " sessions; delete one first"));
+  }
+  sessions_.emplace(id, std::move(session));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::shared_ptr<SimSession>> SessionRegistry::Get(const std::string& session_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = sessions_.find(session_id);
+  if (it == sessions_.end()) {
+    return absl::NotFoundError(absl::StrCat("session_id: no session '", session_id.substr(0, 130), "'"));
+  }
+  return it->second;
+}
+
+bool SessionRegistry::Remove(const std::string& session_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return sessions_.erase(session_id) > 0;
+}
+
+std::vector<std::shared_ptr<SimSession>> SessionRegistry::List() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<std::shared_ptr<SimSession>> out;
+  for (const auto& [id, session] : sessions_) out.push_back(session);
+  return out;
+}
+
+size_t SessionRegistry::size() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return sessions_.size();
+}
+
+}  // namespace sitenav::sim
