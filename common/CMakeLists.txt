@@ -26,8 +26,9 @@ target_compile_definitions(sitenav_service_runtime PRIVATE SITENAV_VERSION="${PR
 # Eigen <-> geometry messages.
 sitenav_library(sitenav_geometry_proto SOURCES geometry_proto.cc DEPS sitenav_proto sitenav_common Eigen3::Eigen)
 
-# SHA-256 of content-addressed files.
+# SHA-256 of content-addressed files, and bounded chunked uploads (checked by size and hash).
 sitenav_library(sitenav_sha256 SOURCES sha256.cc PRIVATE_DEPS OpenSSL::Crypto)
+sitenav_library(sitenav_upload SOURCES upload.cc DEPS sitenav_sha256 absl::status absl::strings gRPC::grpc++)
 
 # OpenCV <-> image messages.
 sitenav_library(sitenav_image_proto SOURCES image_proto.cc DEPS sitenav_proto sitenav_common

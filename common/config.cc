@@ -19,6 +19,8 @@ ABSL_FLAG(std::string, planner_addr, "127.0.0.1:50052", "Address of the route pl
 ABSL_FLAG(std::string, mapping_addr, "127.0.0.1:50053", "Address of the mapping service (host:port)");
 ABSL_FLAG(std::string, vlm_addr, "127.0.0.1:50054", "Address of the VLM proxy service (host:port)");
 ABSL_FLAG(std::string, trigger_addr, "127.0.0.1:50055", "Address of the trigger / mode decision service (host:port)");
+ABSL_FLAG(std::string, data_dir, "",
+          "Folder of the service's state (BIM buildings, simulator worlds); empty = /var/lib/sitenav/<service>");
 ABSL_FLAG(std::string, sim_addr, "127.0.0.1:50056", "Address of the simulator service (host:port)");
 
 namespace sitenav {
@@ -81,6 +83,11 @@ std::vector<char*> ParseConfig(int argc, char** argv, std::string_view usage) {
     std::exit(2);
   }
   return absl::ParseCommandLine(argc, argv);
+}
+
+std::string DataDir(std::string_view service) {
+  const std::string flag = absl::GetFlag(FLAGS_data_dir);
+  return flag.empty() ? absl::StrCat("/var/lib/sitenav/", std::string(service)) : flag;
 }
 
 std::string PeerAddress(std::string_view service) {

@@ -35,6 +35,10 @@ std::vector<char*> ParseConfig(int argc, char** argv, std::string_view usage);
 // Address of a peer service ("bim", "sim", ...): the value of --<name>_addr.
 std::string PeerAddress(std::string_view service);
 
+// The folder of a service's state: --data_dir when set, else /var/lib/sitenav/<service> (the
+// container's volume; tools/stack sets run/data/<service>).
+std::string DataDir(std::string_view service);
+
 // Effective value of every flag declared in SiteNav sources, flag name -> value, with values of
 // secret-looking flags (names with key, token, secret or password) masked.
 std::map<std::string, std::string> EffectiveConfig();

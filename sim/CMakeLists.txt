@@ -32,5 +32,15 @@ if(SITENAV_BUILD_TESTS)
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()
 
-# sitenav-sim: the simulator service.
-sitenav_executable(sitenav-sim SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto)
+# The gRPC layer and the binary.
+sitenav_library(sitenav_sim_service SOURCES sim_service.cc
+                DEPS sitenav_sim_session sitenav_sim_profile_proto sitenav_proto gRPC::grpc++
+                PRIVATE_DEPS sitenav_upload sitenav_image_proto sitenav_geometry_proto sitenav_common opencv_core
+                             opencv_imgproc)
+sitenav_executable(sitenav-sim SOURCES main.cc DEPS sitenav_service_runtime sitenav_sim_service)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(sim_service_test SOURCES sim_service_test.cc DEPS sitenav_sim_service sitenav_bim_ingest sitenav_common
+               sitenav_image_proto opencv_core TIMEOUT 300)
+  target_compile_definitions(sim_service_test PRIVATE
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+endif()

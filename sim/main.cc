@@ -1,10 +1,16 @@
 // sitenav-sim: the simulator service binary.
-#include "sim/sim_service.h"
+#include "common/client.h"
+#include "common/config.h"
 #include "common/service_runtime.h"
+#include "sim/sim_service.h"
+#include "sim/world_library.h"
 
 int main(int argc, char** argv) {
   sitenav::ServiceRuntime runtime("sim", argc, argv);
-  sitenav::sim::SimServiceImpl service;
+  // Building worlds come from the BIM service (--bim_addr); the channel connects on first use.
+  auto bim = sitenav::NewChannel(sitenav::PeerAddress("bim"));
+  sitenav::sim::SimServiceImpl service(sitenav::sim::SimServiceOptions::FromFlags(),
+                                       bim.ok() ? std::make_unique<sitenav::sim::BimWorldFetcher>(*bim) : nullptr);
   runtime.AddService(&service);
   return runtime.Run();
 }

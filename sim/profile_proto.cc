@@ -6,7 +6,7 @@
 
 namespace sitenav::sim {
 
-v1::RobotProfile ToProto(const RobotProfile& profile) {
+v1::RobotProfile ProfileToProto(const RobotProfile& profile) {
   v1::RobotProfile out;
   out.set_name(profile.name);
   out.set_kind(static_cast<v1::RobotKind>(profile.kind));
@@ -19,7 +19,7 @@ v1::RobotProfile ToProto(const RobotProfile& profile) {
   for (const CameraSpec& camera : profile.cameras) {
     v1::CameraSpec* c = out.add_cameras();
     c->set_name(camera.name);
-    sitenav::ToProto(camera.mount_position, c->mutable_mount_position());
+    ToProto(camera.mount_position, c->mutable_mount_position());
     c->set_mount_yaw_rad(camera.mount_yaw_rad);
     c->set_pitch_down_rad(camera.pitch_down_rad);
     c->set_width_px(camera.width_px);
@@ -47,7 +47,7 @@ v1::RobotProfile ToProto(const RobotProfile& profile) {
   return out;
 }
 
-absl::StatusOr<RobotProfile> FromProto(const v1::RobotProfile& proto) {
+absl::StatusOr<RobotProfile> ProfileFromProto(const v1::RobotProfile& proto) {
   RobotProfile out;
   // Simulator-only fields: as the built-in robot of that kind has them.
   for (const RobotProfile& builtin : RobotProfiles()) {
@@ -72,7 +72,7 @@ absl::StatusOr<RobotProfile> FromProto(const v1::RobotProfile& proto) {
     const v1::CameraSpec& c = proto.cameras(i);
     CameraSpec camera;
     camera.name = c.name();
-    camera.mount_position = sitenav::FromProto(c.mount_position());
+    camera.mount_position = FromProto(c.mount_position());
     camera.mount_yaw_rad = c.mount_yaw_rad();
     camera.pitch_down_rad = c.pitch_down_rad();
     camera.width_px = c.width_px();

@@ -12,28 +12,28 @@ TEST(ProfileProtoTest, BuiltInProfilesRoundTrip) {
   ASSERT_EQ(RobotProfiles().size(), 4u);
   for (const RobotProfile& profile : RobotProfiles()) {
     SCOPED_TRACE(profile.name);
-    const v1::RobotProfile proto = ToProto(profile);
-    auto back = FromProto(proto);
+    const v1::RobotProfile proto = ProfileToProto(profile);
+    auto back = ProfileFromProto(proto);
     ASSERT_TRUE(back.ok()) << back.status();
-    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(ToProto(*back), proto));
+    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(ProfileToProto(*back), proto));
     EXPECT_EQ(back->timing.ground_speed_mps, profile.timing.ground_speed_mps);
     EXPECT_EQ(back->passes_soft_obstacles, profile.passes_soft_obstacles);
   }
   // The seeds' numbers reach the proto (seed 000 quadruped, seed 002 land-air robot).
-  const v1::RobotProfile quadruped = ToProto(*FindRobotProfile("quadruped"));
+  const v1::RobotProfile quadruped = ProfileToProto(*FindRobotProfile("quadruped"));
   EXPECT_DOUBLE_EQ(quadruped.body_radius_m(), 0.28);
   EXPECT_DOUBLE_EQ(quadruped.action_space().forward_step_m(), 0.3);
   EXPECT_NEAR(quadruped.action_space().turn_angle_rad(), 15 * M_PI / 180, 1e-12);
   ASSERT_GE(quadruped.cameras_size(), 1);
   EXPECT_EQ(quadruped.cameras(0).width_px(), 1280u);
-  const v1::RobotProfile land_air = ToProto(*FindRobotProfile("land_air"));
+  const v1::RobotProfile land_air = ProfileToProto(*FindRobotProfile("land_air"));
   EXPECT_DOUBLE_EQ(land_air.energy().land_power_w(), 87.7);
   EXPECT_DOUBLE_EQ(land_air.energy().air_power_w(), 504.3);
   EXPECT_EQ(land_air.kind(), v1::ROBOT_KIND_LAND_AIR);
 }
 
 TEST(ProfileProtoTest, BadCustomProfilesNameTheField) {
-  const v1::RobotProfile good = ToProto(*FindRobotProfile("objectnav_agent"));
+  const v1::RobotProfile good = ProfileToProto(*FindRobotProfile("objectnav_agent"));
   struct Case {
     const char* field;
     void (*spoil)(v1::RobotProfile*);
@@ -50,7 +50,7 @@ TEST(ProfileProtoTest, BadCustomProfilesNameTheField) {
   for (const Case& c : cases) {
     v1::RobotProfile bad = good;
     c.spoil(&bad);
-    auto result = FromProto(bad);
+    auto result = ProfileFromProto(bad);
     ASSERT_FALSE(result.ok()) << c.field;
     EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
     EXPECT_NE(result.status().message().find(c.field), std::string::npos) << result.status();

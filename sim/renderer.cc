@@ -43,6 +43,9 @@ constexpr int kNoiseSize = 256;  // a power of two; texel indices wrap by maskin
 constexpr float kNoiseTexelM = 0.02f;
 constexpr float kNoiseAmplitude = 0.09f;
 constexpr float kNoiseOffsetM = 4096.0f;
+// The brightest channel of ClassColour: lit and textured, a channel stays below 256 without clamping.
+constexpr int kMaxChannel = 220;
+static_assert(kMaxChannel * (1.0 + kNoiseAmplitude) < 255.5, "shaded colours would overflow a byte");
 
 // Class ids of common/world_mesh.h users (services/bim_ingest/world_mesh.h MeshClassId); the renderer
 // keeps its own copy so that it depends on the WorldMesh alone.
@@ -217,8 +220,8 @@ std::array<uint8_t, 3> ClassColour(uint16_t class_id) {
   }
   const uint32_t h = Hash32(class_id * 0x9e3779b9U);
   // Mid-range channels: never black (nothing) nor white (saturated).
-  return {static_cast<uint8_t>(60 + (h & 0xff) * 160 / 255), static_cast<uint8_t>(60 + ((h >> 8) & 0xff) * 160 / 255),
-          static_cast<uint8_t>(60 + ((h >> 16) & 0xff) * 160 / 255)};
+  auto channel = [](uint32_t byte) { return static_cast<uint8_t>(60 + byte * (kMaxChannel - 60) / 255); };
+  return {channel(h & 0xff), channel((h >> 8) & 0xff), channel((h >> 16) & 0xff)};
 }
 
 double PinholeCamera::focal_px() const { return 0.5 * width_px / std::tan(0.5 * hfov_rad); }
@@ -422,8 +425,8 @@ void CpuRasterizer::Impl::Prepare(const Frame& frame, size_t begin, size_t end, 
   for (std::vector<uint32_t>& bin : chunk->bins) bin.clear();
   const float f = frame.f, cx = frame.cx, cy = frame.cy, w = frame.width, h = frame.height;
   const float g = kGuardBandPx;
-  // Half-spaces n.v + offset >= 0 in camera space: near, then the image's four sides; the guard band's
-  // sides are the same planes pushed out by g pixels.
+  // Half-spaces n.v >= 0 in camera space through the camera centre: the image's four sides (a vertex
+  // outside one projects off the image), and the same pushed out by the guard band.
   const Eigen::Vector3f side_planes[4] = {{f, 0, cx}, {-f, 0, w - cx}, {0, f, cy}, {0, -f, h - cy}};
   const Eigen::Vector3f guard_planes[4] = {{f, 0, cx + g}, {-f, 0, w - cx + g}, {0, f, cy + g}, {0, -f, h - cy + g}};
   const size_t n = corners.size();
@@ -625,9 +628,9 @@ void CpuRasterizer::Impl::ShadeTile(const Frame& frame, const PinholeCamera& cam
       depth[x] = (z >= min_depth && z <= max_depth) ? z : 0.0f;
       cls[x] = shade.class_id;
       inst[x] = shade.instance_id;
-      rgb[3 * x] = static_cast<uint8_t>(std::min(255u, red));
-      rgb[3 * x + 1] = static_cast<uint8_t>(std::min(255u, green));
-      rgb[3 * x + 2] = static_cast<uint8_t>(std::min(255u, blue));
+      rgb[3 * x] = static_cast<uint8_t>(red);  // < 256: see kMaxChannel
+      rgb[3 * x + 1] = static_cast<uint8_t>(green);
+      rgb[3 * x + 2] = static_cast<uint8_t>(blue);
     }
   }
 }

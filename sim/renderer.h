@@ -97,7 +97,8 @@ std::array<uint8_t, 3> ClassColour(uint16_t class_id);
 // A tiled rasteriser: triangles are transformed, clipped and binned into screen tiles per frame, then
 // each tile is rasterised (integer edge functions, perspective-correct 1/z, depth test) into a small
 // visibility buffer and shaded once per pixel. Meant for meshes up to some 100k triangles at robot
-// camera resolutions.
+// camera resolutions, within 4 km of the world origin. The mesh must be consistent (indices in range, as
+// DecodeGlb and BuildWorldMesh give); it is copied, so it may be destroyed after construction.
 class CpuRasterizer final : public RenderEngine {
  public:
   explicit CpuRasterizer(const WorldMesh& mesh, RasterizerOptions options = {});

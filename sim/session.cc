@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -38,6 +39,26 @@ absl::StatusOr<std::shared_ptr<const Navmesh>> NavmeshCache::Get(const LoadedWor
   std::shared_ptr<const Navmesh> shared(std::move(built));
   navmeshes_.emplace(key, shared);
   return shared;
+}
+
+std::vector<double> StoreyFloorHeights(const WorldMesh& mesh) {
+  uint16_t floor_class = 0;
+  for (const MeshClass& c : mesh.classes) {
+    if (c.name == "floor") floor_class = static_cast<uint16_t>(c.id);
+  }
+  std::vector<double> heights;
+  if (floor_class == 0) return heights;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const uint32_t instance = mesh.triangle_instance[t];
+    if (mesh.triangle_class[t] != floor_class || instance == 0 || instance > mesh.instances.size()) continue;
+    const int storey = mesh.instances[instance - 1].storey;
+    if (storey < 0) continue;
+    const Eigen::Vector3i& tri = mesh.triangles[t];
+    const double z = (mesh.vertices[tri[0]].z() + mesh.vertices[tri[1]].z() + mesh.vertices[tri[2]].z()) / 3.0;
+    if (static_cast<size_t>(storey) >= heights.size()) heights.resize(storey + 1, std::numeric_limits<double>::infinity());
+    heights[storey] = std::min(heights[storey], z);
+  }
+  return heights;
 }
 
 std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {

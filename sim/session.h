@@ -104,6 +104,10 @@ struct VisibleInstance {
   float min_depth_m = 0.0f;
 };
 
+// The floor height of each storey of a building world: the lowest floor-class triangle of the
+// instances on that storey (index = storey). Empty when the mesh names no storeys (a plain GLB).
+std::vector<double> StoreyFloorHeights(const WorldMesh& mesh);
+
 // The instances visible in `images`, by instance id.
 std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images);
 

@@ -17,7 +17,7 @@ sitenav_library(sitenav_bim_ingest SOURCES building_proto.cc ingest.cc building_
 # The gRPC layer.
 sitenav_library(sitenav_bim_service SOURCES bim_service.cc
                 DEPS sitenav_bim_ingest sitenav_proto gRPC::grpc++ prometheus-cpp::core
-                PRIVATE_DEPS sitenav_sha256)
+                PRIVATE_DEPS sitenav_sha256 sitenav_upload)
 sitenav_executable(sitenav-bim SOURCES main.cc DEPS sitenav_service_runtime sitenav_bim_service)
 
 if(SITENAV_BUILD_TESTS)

@@ -9,10 +9,12 @@
 #include "absl/flags/flag.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "common/config.h"
 #include "common/file.h"
 #include "common/log.h"
 #include "common/sha256.h"
 #include "common/status.h"
+#include "common/upload.h"
 #include "grpcpp/server_context.h"
 #include "prometheus/counter.h"
 #include "prometheus/family.h"
@@ -23,8 +25,6 @@
 #include "services/bim_ingest/building_store.h"
 #include "services/bim_ingest/ingest.h"
 
-ABSL_FLAG(std::string, data_dir, "/var/lib/sitenav/bim",
-          "Folder of the BIM service's buildings (buildings/) and of IFC files IngestIfc may read");
 ABSL_FLAG(int, max_upload_mb, 512, "Largest IFC file UploadIfc and IngestIfc accept, in MiB");
 
 namespace sitenav::bim {
@@ -86,7 +86,7 @@ absl::Status CheckBuildingId(const std::string& id) {
 
 BimServiceOptions BimServiceOptions::FromFlags() {
   BimServiceOptions options;
-  options.data_dir = absl::GetFlag(FLAGS_data_dir);
+  options.data_dir = DataDir("bim");
   options.max_file_bytes = static_cast<uint64_t>(std::max(1, absl::GetFlag(FLAGS_max_upload_mb))) << 20;
   return options;
 }
@@ -166,54 +166,14 @@ absl::Status BimServiceImpl::Ingest(std::string bytes, const std::string& file_n
 
 grpc::Status BimServiceImpl::UploadIfc(grpc::ServerContext* context, grpc::ServerReader<v1::IfcChunk>* reader,
                                        v1::UploadIfcResponse* response) {
-  v1::IfcChunk chunk;
-  if (!reader->Read(&chunk)) return ToGrpcStatus(absl::InvalidArgumentError("the upload holds no message"));
-  if (!chunk.has_header()) {
-    return ToGrpcStatus(absl::InvalidArgumentError("header: the first message of an upload must carry the header"));
-  }
-  const v1::UploadIfcHeader header = chunk.header();
-  const uint64_t declared = header.file().size_bytes();
-  if (declared > options_.max_file_bytes) {
-    return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("header.file.size_bytes: ", declared,
-                                                                " bytes is more than the limit of ",
-                                                                options_.max_file_bytes)));
-  }
-  const std::string& expected_sha = header.file().sha256_hex();
-  if (!expected_sha.empty() && !IsBuildingId(expected_sha)) {
-    return ToGrpcStatus(absl::InvalidArgumentError("header.file.sha256_hex: not 64 lower-case hex digits"));
-  }
-  std::string bytes;
-  if (declared > 0) bytes.reserve(declared);
-  uint64_t message = 0;
-  do {
-    if (context->IsCancelled()) return ToGrpcStatus(absl::CancelledError("the upload was cancelled"));
-    if (message > 0 && chunk.has_header()) {
-      return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("message ", message, ": header only in the first message")));
-    }
-    if (chunk.data().size() > options_.max_chunk_bytes) {
-      return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("message ", message, ": data of ", chunk.data().size(),
-                                                                  " bytes is more than the chunk limit of ",
-                                                                  options_.max_chunk_bytes)));
-    }
-    if (bytes.size() + chunk.data().size() > options_.max_file_bytes ||
-        (declared > 0 && bytes.size() + chunk.data().size() > declared)) {
-      return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
-          "message ", message, ": the upload exceeds ", declared > 0 ? "header.file.size_bytes = " : "the limit of ",
-          declared > 0 ? declared : options_.max_file_bytes, " bytes")));
-    }
-    bytes.append(chunk.data());
-    ++message;
-  } while (reader->Read(&chunk));
-  if (declared > 0 && bytes.size() != declared) {
-    return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat(
-        "the upload ended after ", bytes.size(), " bytes; header.file.size_bytes says ", declared)));
-  }
-  if (!expected_sha.empty() && Sha256Hex(bytes) != expected_sha) {
-    return ToGrpcStatus(absl::InvalidArgumentError("header.file.sha256_hex: does not match the uploaded bytes"));
-  }
-  const std::string file_name = fs::path(header.file().file_name()).filename().string();
-  return ToGrpcStatus(
-      Annotate(Ingest(std::move(bytes), file_name, header.options(), response->mutable_result()), file_name));
+  auto run = [&]() -> absl::Status {
+    v1::UploadIfcHeader header;
+    std::string bytes;
+    SITENAV_RETURN_IF_ERROR(ReadUpload(reader, context, {options_.max_file_bytes, options_.max_chunk_bytes}, &header, &bytes));
+    const std::string file_name = fs::path(header.file().file_name()).filename().string();
+    return Annotate(Ingest(std::move(bytes), file_name, header.options(), response->mutable_result()), file_name);
+  };
+  return ToGrpcStatus(run());
 }
 
 grpc::Status BimServiceImpl::IngestIfc(grpc::ServerContext*, const v1::IngestIfcRequest* request,

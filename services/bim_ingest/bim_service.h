@@ -39,7 +39,7 @@ struct BimServiceOptions {
   // Ingestions running at once; more wait (each holds its file and model in memory).
   int max_concurrent_ingests = 2;
 
-  // --data_dir and --max_upload_mb.
+  // --data_dir (DataDir("bim")) and --max_upload_mb.
   static BimServiceOptions FromFlags();
 };
 

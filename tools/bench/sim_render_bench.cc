@@ -80,8 +80,8 @@ int main(int argc, char** argv) {
     double target_fps;  // 0: no target
   };
   const Size sizes[] = {{640, 480, 200.0}, {1280, 720, 80.0}, {512, 512, 0.0}};
-  std::printf("%-18s %9s %10s %7s %10s %9s %13s %10s %9s\n", "mesh", "triangles", "resolution", "threads",
-              "median fps", "ms/frame", "cpu ms/frame", "target fps", "x target");
+  std::printf("%-18s %9s %10s %7s %10s %8s %9s %13s %10s %9s\n", "mesh", "triangles", "resolution", "threads",
+              "median fps", "best fps", "ms/frame", "cpu ms/frame", "target fps", "x target");
   for (const auto& [name, mesh] : {std::pair<const char*, const WorldMesh*>{"sample building", &world->mesh},
                                    {"+ clutter boxes", &cluttered}}) {
     for (const int threads : {1, 2}) {
@@ -125,8 +125,9 @@ int main(int argc, char** argv) {
           std::snprintf(target, sizeof(target), "%.0f", size.target_fps);
           std::snprintf(ratio, sizeof(ratio), "%.2f", median / size.target_fps);
         }
-        std::printf("%-18s %9zu %5dx%-4d %7d %10.0f %9.2f %13.2f %10s %9s\n", name, mesh->triangle_count(), size.w,
-                    size.h, threads, median, 1000.0 / median, Median(cpu_ms), target, ratio);
+        std::printf("%-18s %9zu %5dx%-4d %7d %10.0f %8.0f %9.2f %13.2f %10s %9s\n", name, mesh->triangle_count(),
+                    size.w, size.h, threads, median, *std::max_element(fps.begin(), fps.end()), 1000.0 / median,
+                    Median(cpu_ms), target, ratio);
       }
     }
   }
@@ -134,7 +135,8 @@ int main(int argc, char** argv) {
               " instance, CPU\n", kHabitatFps);
   std::printf("%zu poses along the longest corridor, camera 1.0 m high, HFOV 90 deg; medians of %d runs x %d frames"
               " per pose\n", poses.size(), runs, frames);
-  std::printf("fps and ms/frame are wall clock; cpu ms/frame is the process's CPU time per frame (all threads): on a"
-              " busy machine, 1000 / (cpu ms/frame) with 1 thread is closer to what one free core gives\n");
+  std::printf("fps and ms/frame (of the median) are wall clock, x target from the median; cpu ms/frame is the"
+              " process's CPU time per frame (all threads). On a busy machine the best run is closer to what free"
+              " cores give\n");
   return 0;
 }
