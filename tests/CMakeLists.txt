@@ -39,3 +39,7 @@ set_tests_properties(sample_building_generated sample_building_statistics PROPER
 # sitenav bim ingest locally and through sitenav-bim: same products, persistence, errors.
 add_test(NAME bim_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bim_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
 set_tests_properties(bim_cli_test PROPERTIES TIMEOUT 120 LABELS bim ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# sitenav sim render / path on the sample building.
+add_test(NAME sim_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(sim_cli_test PROPERTIES TIMEOUT 120 LABELS sim ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")

@@ -18,6 +18,9 @@ const std::vector<Command>& Commands() {
       {"reflect", "list the gRPC services a server offers (server reflection)", "SERVICE|HOST:PORT", RunReflect},
       {"bim", "ingest an IFC file (locally, or through the service with --server); list or delete buildings",
        "ingest FILE.ifc [--out=DIR] [--server=bim|HOST:PORT] | list | delete BUILDING_ID", RunBim},
+      {"sim", "render a robot's camera in a building, or find a navmesh path (simulator library, no service)",
+       "render --world=FILE --profile=NAME --pose=x,y,z,yaw_deg --out=DIR | path --world=FILE --from=x,y,z --to=x,y,z",
+       RunSim},
   };
   return *commands;
 }

@@ -38,6 +38,7 @@ int RunServices(const std::vector<std::string>& args);
 int RunInfo(const std::vector<std::string>& args);
 int RunPing(const std::vector<std::string>& args);
 int RunReflect(const std::vector<std::string>& args);
+int RunSim(const std::vector<std::string>& args);
 int RunBim(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
