@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/client.h"
 #include "common/file.h"
+#include "common/geometry_proto.h"
 #include "common/sha256.h"
 #include "common/status.h"
 #include "grpcpp/client_context.h"
@@ -65,6 +66,33 @@ absl::StatusOr<std::string> BimWorldFetcher::FetchBuildingMesh(const std::string
                                             " of ", info.size_bytes(), " bytes)"));
   }
   return glb;
+}
+
+absl::StatusOr<std::vector<SpaceArea>> BimWorldFetcher::FetchBuildingSpaces(const std::string& building_id) {
+  auto stub = v1::BimService::NewStub(channel_);
+  grpc::ClientContext context;
+  SetDeadline(context, timeout_);
+  v1::GetBuildingRequest request;
+  request.set_building_id(building_id);
+  request.set_view(v1::RESOURCE_VIEW_FULL);
+  v1::GetBuildingResponse response;
+  SITENAV_RETURN_IF_ERROR(
+      Annotate(FromGrpcStatus(stub->GetBuilding(&context, request, &response)), absl::StrCat("bim GetBuilding ", building_id)));
+  std::vector<SpaceArea> spaces;
+  for (const v1::Space& s : response.building().spaces()) {
+    SpaceArea space;
+    space.code = s.place().code();
+    space.kind = space.code.empty() ? 'R' : space.code[0];
+    space.name = s.place().name();
+    space.long_name = s.place().long_name();
+    space.storey = s.place().storey_index();
+    space.outline = FromProto(s.footprint());
+    for (const v1::Polygon2& hole : s.holes()) space.holes.push_back(FromProto(hole));
+    space.floor_z_m = s.floor_z_m();
+    space.ceiling_z_m = s.ceiling_z_m();
+    spaces.push_back(std::move(space));
+  }
+  return spaces;
 }
 
 WorldLibrary::WorldLibrary(fs::path data_dir, std::unique_ptr<WorldFetcher> fetcher)
@@ -142,7 +170,11 @@ absl::StatusOr<std::shared_ptr<const LoadedWorld>> WorldLibrary::Get(const v1::W
     case v1::WorldSource::kBuildingId: {
       if (fetcher_ == nullptr) return absl::FailedPreconditionError("no BIM service configured for building worlds");
       SITENAV_ASSIGN_OR_RETURN(std::string glb, fetcher_->FetchBuildingMesh(source.building_id()));
-      SITENAV_ASSIGN_OR_RETURN(world, Decode(glb, v1::UP_AXIS_Y, 1.0, Sha256Hex(glb), source.building_id()));
+      SITENAV_ASSIGN_OR_RETURN(std::vector<SpaceArea> spaces, fetcher_->FetchBuildingSpaces(source.building_id()));
+      SITENAV_ASSIGN_OR_RETURN(auto decoded, Decode(glb, v1::UP_AXIS_Y, 1.0, Sha256Hex(glb), source.building_id()));
+      auto with_spaces = std::make_shared<LoadedWorld>(*decoded);
+      with_spaces->spaces = std::move(spaces);
+      world = std::move(with_spaces);
       break;
     }
     case v1::WorldSource::kWorldId: {

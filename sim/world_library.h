@@ -21,6 +21,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "common/world_mesh.h"
+#include "sim/spaces.h"
 #include "sitenav/v1/sim.pb.h"
 
 namespace grpc {
@@ -33,6 +34,7 @@ struct LoadedWorld {
   std::string world_id;     // SHA-256 of the GLB bytes
   std::string building_id;  // empty unless it came from the BIM service
   WorldMesh mesh;           // world frame, Z up, metres
+  std::vector<SpaceArea> spaces;  // the building's spaces; empty for uploaded GLBs
 };
 
 // Where building world meshes come from (the BIM service; an interface so tests can count fetches).
@@ -41,13 +43,16 @@ class WorldFetcher {
   virtual ~WorldFetcher() = default;
   // The GLB bytes of the building's world mesh.
   virtual absl::StatusOr<std::string> FetchBuildingMesh(const std::string& building_id) = 0;
+  // The building's spaces with their codes and footprints.
+  virtual absl::StatusOr<std::vector<SpaceArea>> FetchBuildingSpaces(const std::string& building_id) = 0;
 };
 
-// BimService.GetWorldMesh over gRPC, with a deadline on every call.
+// BimService.GetWorldMesh and GetBuilding over gRPC, with a deadline on every call.
 class BimWorldFetcher final : public WorldFetcher {
  public:
   explicit BimWorldFetcher(std::shared_ptr<grpc::Channel> channel, absl::Duration timeout = absl::Seconds(60));
   absl::StatusOr<std::string> FetchBuildingMesh(const std::string& building_id) override;
+  absl::StatusOr<std::vector<SpaceArea>> FetchBuildingSpaces(const std::string& building_id) override;
 
  private:
   std::shared_ptr<grpc::Channel> channel_;

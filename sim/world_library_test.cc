@@ -124,6 +124,9 @@ class CountingFetcher final : public WorldFetcher {
     ++fetches;
     return real_.FetchBuildingMesh(id);
   }
+  absl::StatusOr<std::vector<SpaceArea>> FetchBuildingSpaces(const std::string& id) override {
+    return real_.FetchBuildingSpaces(id);
+  }
   std::atomic<int> fetches{0};
 
  private:
@@ -168,6 +171,18 @@ TEST(WorldLibraryTest, BuildingWorldsComeFromTheBimServiceOnce) {
   EXPECT_NEAR(high.x() - low.x(), 50, 1);
   EXPECT_NEAR(high.y() - low.y(), 27, 1);
   EXPECT_GT(high.z(), 10);
+  // The building's spaces come along: the ground-floor corridor H102 holds (6, 7.5) on storey 0, and
+  // nothing holds a point outside the building.
+  ASSERT_EQ((*world)->spaces.size(), 29u);
+  const SpaceArea* corridor = SpaceAt((*world)->spaces, {6, 7.5, 0});
+  ASSERT_NE(corridor, nullptr);
+  EXPECT_EQ(corridor->kind, 'H');
+  EXPECT_EQ(corridor->storey, 0);
+  EXPECT_EQ(corridor->long_name, "Corridor West");
+  const SpaceArea* above = SpaceAt((*world)->spaces, {6, 7.5, 3.6});
+  ASSERT_NE(above, nullptr);
+  EXPECT_EQ(above->storey, 1);
+  EXPECT_EQ(SpaceAt((*world)->spaces, {-5, 7.5, 0}), nullptr);
   ASSERT_TRUE(library.Get(source).ok());
   EXPECT_EQ(counter->fetches.load(), 1);
   source.set_building_id(std::string(64, 'd'));
