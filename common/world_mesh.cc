@@ -372,6 +372,13 @@ bool SkipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int
 
 }  // namespace
 
+uint16_t WorldMesh::ClassId(std::string_view name) const {
+  for (const MeshClass& c : classes) {
+    if (c.name == name) return static_cast<uint16_t>(c.id);
+  }
+  return 0;
+}
+
 std::pair<Eigen::Vector3f, Eigen::Vector3f> WorldMesh::Bounds() const {
   if (vertices.empty()) return {Eigen::Vector3f::Zero(), Eigen::Vector3f::Zero()};
   Eigen::Vector3f lo = vertices[0], hi = vertices[0];

@@ -52,6 +52,8 @@ struct WorldMesh {
   size_t triangle_count() const { return triangles.size(); }
   // Axis-aligned bounds of the vertices (min, max); both zero for an empty mesh.
   std::pair<Eigen::Vector3f, Eigen::Vector3f> Bounds() const;
+  // The id of the class named `name` ("floor", "wall" ...), 0 when there is none.
+  uint16_t ClassId(std::string_view name) const;
 };
 
 // GLB bytes of `mesh`. INVALID_ARGUMENT when the mesh is inconsistent (an index out of range, per-

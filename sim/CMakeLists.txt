@@ -23,12 +23,21 @@ if(SITENAV_BUILD_TESTS)
   sitenav_test(sim_profile_proto_test SOURCES profile_proto_test.cc DEPS sitenav_sim_profile_proto)
 endif()
 
-# A session: world, motion, cameras, navmesh, odometry, video buffer; the bounded registry.
-sitenav_library(sitenav_sim_session SOURCES session.cc
-                DEPS sitenav_sim_world sitenav_sim_navmesh sitenav_sim_render sitenav_sim_worlds
-                PRIVATE_DEPS sitenav_common)
+# Construction-site content: the object catalogue, the seeded layout generator, placements.
+sitenav_library(sitenav_sim_clutter SOURCES clutter.cc DEPS sitenav_sim_world PRIVATE_DEPS absl::strings)
 if(SITENAV_BUILD_TESTS)
-  sitenav_test(sim_session_test SOURCES session_test.cc DEPS sitenav_sim_session sitenav_bim_ingest TIMEOUT 300)
+  sitenav_test(sim_clutter_test SOURCES clutter_test.cc DEPS sitenav_sim_clutter sitenav_sim_test_scenes)
+  target_compile_definitions(sim_clutter_test PRIVATE
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+endif()
+
+# A session: world, motion, cameras, navmesh, odometry, video buffer, content; the bounded registry.
+sitenav_library(sitenav_sim_session SOURCES session.cc
+                DEPS sitenav_sim_world sitenav_sim_navmesh sitenav_sim_render sitenav_sim_worlds sitenav_sim_clutter
+                PRIVATE_DEPS sitenav_common sitenav_sha256)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(sim_session_test SOURCES session_test.cc DEPS sitenav_sim_session sitenav_sim_test_scenes
+               sitenav_bim_ingest TIMEOUT 300)
   target_compile_definitions(sim_session_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()

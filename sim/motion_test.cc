@@ -11,7 +11,7 @@
 #include "Eigen/Geometry"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "sim/test_world_meshes.h"
+#include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
 namespace {
@@ -22,6 +22,7 @@ using testing::FloorMesh;
 using testing::kFloor;
 using testing::kStair;
 using testing::kWall;
+using testing::LoadBuildingWorld;
 using Eigen::Vector2d;
 using Eigen::Vector3d;
 

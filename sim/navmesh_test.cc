@@ -2,17 +2,14 @@
 
 #include <chrono>
 #include <cmath>
-#include <fstream>
 #include <iostream>
 #include <memory>
-#include <sstream>
 #include <thread>
 
 #include "Eigen/Geometry"
 #include "gtest/gtest.h"
-#include "services/bim_ingest/step_reader.h"
-#include "services/bim_ingest/world_mesh.h"
-#include "sim/test_world_meshes.h"
+#include "services/bim_ingest/ifc_model.h"
+#include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
 namespace {
@@ -30,7 +27,7 @@ SampleFilter OnIsland(int island) {
   return filter;
 }
 
-// Synthetic worlds: the simulator tests' blocks (sim/test_world_meshes.h) and ramps.
+// Synthetic worlds: the simulator tests' blocks (sim/testing/scenes.h) and ramps.
 class SceneBuilder {
  public:
   void Box(const Vector3d& lo, const Vector3d& hi, uint16_t class_id) {
@@ -317,17 +314,11 @@ struct SampleBuilding {
 const SampleBuilding& Sample() {
   static const SampleBuilding* sample = [] {
     auto* s = new SampleBuilding;
-    std::ifstream in(SITENAV_SAMPLE_BUILDING, std::ios::binary);
-    std::stringstream bytes;
-    bytes << in.rdbuf();
-    auto step = bim::StepFile::Parse(bytes.str());
-    EXPECT_TRUE(step.ok()) << step.status();
-    if (!step.ok()) return s;
-    auto model = bim::ReadBuildingModel(*step);
-    EXPECT_TRUE(model.ok()) << model.status();
-    if (!model.ok()) return s;
-    s->model = std::move(*model);
-    s->mesh = bim::BuildWorldMesh(s->model, bim::BuildSceneGraph(s->model));
+    auto loaded = sim::testing::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
+    EXPECT_TRUE(loaded.ok()) << loaded.status();
+    if (!loaded.ok()) return s;
+    s->model = std::move(loaded->model);
+    s->mesh = std::move(loaded->mesh);
     s->navmesh = BuildOrDie(s->mesh);
     if (s->navmesh == nullptr) return s;
     const NavmeshInfo& info = s->navmesh->Info();

@@ -1,15 +1,10 @@
 # CPU rendering of the simulator's cameras (RGB, depth, semantic class and instance); included from
-# CMakeLists.txt. The renderer depends on the WorldMesh alone; the scenes of its tests and benchmark read
-# buildings through BIM ingestion.
+# CMakeLists.txt. The renderer depends on the WorldMesh alone; its tests' scenes are sim/testing.cmake's.
 sitenav_library(sitenav_sim_render SOURCES renderer.cc DEPS sitenav_world_mesh Eigen3::Eigen
                 PRIVATE_DEPS Threads::Threads)
 
-sitenav_library(sitenav_sim_render_test_scenes SOURCES render_test_scenes.cc
-                DEPS sitenav_sim_render sitenav_bim_world_mesh sitenav_common
-                PRIVATE_DEPS opencv_core opencv_imgcodecs)
-
 if(SITENAV_BUILD_TESTS)
-  sitenav_test(sim_renderer_test SOURCES renderer_test.cc DEPS sitenav_sim_render_test_scenes)
+  sitenav_test(sim_renderer_test SOURCES renderer_test.cc DEPS sitenav_sim_test_scenes)
   target_compile_definitions(sim_renderer_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()

@@ -4,11 +4,17 @@
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
+#include <cstdint>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <mutex>
 #include <thread>
 #include <utility>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace sitenav::sim {
 namespace {
@@ -93,6 +99,7 @@ std::vector<int8_t> MakeNoise() {
     const float v = std::clamp(6.0f * (sum[i] / total - 0.5f), -1.0f, 1.0f);
     gain[i] = static_cast<int8_t>(std::lround(256.0f * kNoiseAmplitude * v));
   }
+  gain.push_back(0);  // index kNoiseSize^2: no texture
   return gain;
 }
 
@@ -165,6 +172,34 @@ class WorkerPool {
   std::vector<std::thread> workers_;
 };
 
+// Four pixels at a time in rasterisation and shading (GCC/Clang vector extensions: SSE2 on x86-64,
+// NEON on ARM; no -march needed).
+using Float4 = float __attribute__((vector_size(16)));
+using Int4 = int32_t __attribute__((vector_size(16)));
+
+// Copies a row of output. The images are written once and not read again during the render: where
+// the rows allow (16-byte aligned, as for image widths that are multiples of 16), with non-temporal
+// stores, which need not read the lines first and do not evict the working set. Ordered by the SFence
+// at the end of each tile.
+void CopyOut(void* dst, const void* src, size_t bytes) {
+#if defined(__SSE2__)
+  const bool aligned = ((reinterpret_cast<uintptr_t>(dst) | reinterpret_cast<uintptr_t>(src)) & 15) == 0;
+  if (aligned && bytes % 16 == 0) {
+    auto* d = static_cast<__m128i*>(dst);
+    const auto* s = static_cast<const __m128i*>(src);
+    for (size_t i = 0; i < bytes / 16; ++i) _mm_stream_si128(d + i, _mm_load_si128(s + i));
+    return;
+  }
+#endif
+  std::memcpy(dst, src, bytes);
+}
+
+void SFence() {
+#if defined(__SSE2__)
+  _mm_sfence();
+#endif
+}
+
 // A triangle ready for rasterisation: three edge functions E(x, y) = c + a (x - x0) + b (y - y0) over
 // pixel indices (>= 0 inside, fill rule folded into c), 1/z as a plane over the same pixels, and its
 // pixel bounding box (inclusive, clamped to the image).
@@ -175,6 +210,23 @@ struct RasterTriangle {
   int x0, y0, x1, y1;
   uint32_t triangle;  // index into the prepared (sorted) triangles
 };
+
+// Depth test of triangle `r` (plane 1/z = zr + inv_z_dx (x - x0) along the row) at pixels x .. x + 3 of
+// a tile row that it covers, branch-free: nearer pixels take its 1/z and id.
+inline void Blend4(float zr, int x, const RasterTriangle& r, uint32_t id, float* zrow, uint32_t* idrow) {
+  const float dx = static_cast<float>(x - r.x0);
+  const Float4 iz = zr + r.inv_z_dx * (Float4{dx, dx + 1, dx + 2, dx + 3});
+  Float4 old_iz;
+  Int4 old_id;
+  std::memcpy(&old_iz, zrow + x, sizeof(old_iz));
+  std::memcpy(&old_id, idrow + x, sizeof(old_id));
+  const Int4 nearer = iz > old_iz;
+  const Float4 new_iz = reinterpret_cast<Float4>((reinterpret_cast<Int4>(iz) & nearer) |
+                                                 (reinterpret_cast<Int4>(old_iz) & ~nearer));
+  const Int4 new_id = (static_cast<int32_t>(id) & nearer) | (old_id & ~nearer);
+  std::memcpy(zrow + x, &new_iz, sizeof(new_iz));
+  std::memcpy(idrow + x, &new_id, sizeof(new_id));
+}
 
 // A camera-space vertex.
 using V3 = Eigen::Vector3f;
@@ -190,12 +242,14 @@ struct Frame {
   int tiles_x = 0, tiles_y = 0;
 };
 
-// What the shading pass needs of a triangle in this frame (16 bytes).
+// What the shading pass needs of a triangle in this frame (16 bytes): the base colour x the Lambert term
+// for the side the camera sees, in 1/256, with red and blue 32 bits apart so that one 64-bit multiply
+// applies the texture gain to both.
 struct Shade {
-  uint16_t rgb[3];  // base colour x Lambert term for the side the camera sees, in 1/256
-  uint16_t class_id;
+  uint64_t red_blue;  // red | blue << 32
   uint32_t instance_id;
-  uint8_t texture_axis;  // dominant axis of the normal (texture on the plane across it); 3 = none
+  uint16_t class_id;
+  uint16_t green;
 };
 
 // Output of one chunk of triangles: its raster triangles and, per tile, which of them touch it, in
@@ -248,7 +302,10 @@ struct CpuRasterizer::Impl {
   std::vector<std::array<Eigen::Vector3f, 3>> corners;
   std::vector<Eigen::Vector3f> normals;  // unit; zero for degenerate triangles
   std::vector<Eigen::Vector3f> base_colour;  // 0..255 per channel
-  std::vector<Shade> shades;                 // ids and texture axis; rgb set per frame
+  // Per triangle, plus one for "nothing" (all zero, no texture) at index size(): the visibility buffer's
+  // initial triangle, so that the shading pass needs no branch for empty pixels.
+  std::vector<Shade> shades;                 // ids; the colour is set per frame
+  std::vector<uint8_t> texture_axis;         // dominant axis of the normal (texture on the plane across it); 3 = none
   std::vector<std::pair<Eigen::Vector3f, Eigen::Vector3f>> cluster_bounds;
   std::vector<int8_t> noise;
   WorkerPool pool;
@@ -257,7 +314,7 @@ struct CpuRasterizer::Impl {
   std::vector<uint32_t> visible_clusters;
   std::vector<float> cluster_distance;
   std::vector<Chunk> chunks;
-  std::vector<Shade> frame_shades;  // per triangle; valid for the triangles prepared in this frame
+  std::vector<Shade> frame_shades;  // as shades; the colour valid for the triangles prepared in this frame
   std::vector<std::vector<float>> tile_inv_z;  // per thread
   std::vector<std::vector<uint32_t>> tile_triangle;
 
@@ -282,7 +339,8 @@ struct CpuRasterizer::Impl {
     corners.resize(n);
     normals.resize(n);
     base_colour.resize(n);
-    shades.resize(n);
+    shades.assign(n + 1, Shade{});
+    texture_axis.assign(n + 1, 3);
     for (size_t i = 0; i < n; ++i) {
       const uint32_t t = order[i].second;
       const Eigen::Vector3i& tri = mesh.triangles[t];
@@ -296,7 +354,7 @@ struct CpuRasterizer::Impl {
       base_colour[i] = Eigen::Vector3f(rgb[0], rgb[1], rgb[2]);
       Eigen::Index axis = 0;
       normals[i].cwiseAbs().maxCoeff(&axis);
-      shade.texture_axis = (!options.surface_texture || shade.class_id == kWindow) ? 3 : static_cast<uint8_t>(axis);
+      texture_axis[i] = (!options.surface_texture || shade.class_id == kWindow) ? 3 : static_cast<uint8_t>(axis);
     }
     for (size_t begin = 0; begin < n; begin += kClusterSize) {
       Eigen::Vector3f cmin = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
@@ -450,7 +508,9 @@ void CpuRasterizer::Impl::Prepare(const Frame& frame, size_t begin, size_t end, 
       Eigen::Vector3f normal = normals[t];
       if (normal.dot(frame.camera_position - corners[t][0]) < 0) normal = -normal;
       const float lambert = kAmbient + kDiffuse * std::max(0.0f, normal.dot(kLightDir));
-      for (int k = 0; k < 3; ++k) frame_shades[t].rgb[k] = static_cast<uint16_t>(base_colour[t][k] * lambert * 256.0f);
+      auto lit = [&](int k) { return static_cast<uint16_t>(base_colour[t][k] * lambert * 256.0f); };
+      frame_shades[t].red_blue = lit(0) | uint64_t{lit(2)} << 32;
+      frame_shades[t].green = lit(1);
       const uint32_t id = static_cast<uint32_t>(t);
       if (!any_guard) {
         SetUp(frame, v[0], v[1], v[2], id, chunk);
@@ -477,6 +537,7 @@ void CpuRasterizer::Impl::DrawTile(const Frame& frame, int tile, int thread, con
   float* zbuf = tile_inv_z[thread].data();
   uint32_t* idbuf = tile_triangle[thread].data();
   std::fill(zbuf, zbuf + kTileW * kTileH, 0.0f);
+  std::fill(idbuf, idbuf + kTileW * kTileH, static_cast<uint32_t>(corners.size()));  // "nothing"
   // Per block, a 1/z that every pixel of the block is at least as near as: raised by triangles that
   // cover the whole block. With triangles coming roughly front to back, it rejects most of what the
   // nearest walls hide before any pixel is touched.
@@ -533,12 +594,10 @@ void CpuRasterizer::Impl::DrawTile(const Frame& frame, int tile, int thread, con
             // 1/z from the triangle's own origin, so a pixel's value does not depend on the tiling.
             const float zr = r.inv_z0 + r.inv_z_dy * (y - r.y0);
             if (covers) {
-              for (int x = px0; x < px0 + bw; ++x) {  // branch-free, so that the compiler vectorises it
-                const float iz = zr + r.inv_z_dx * (x - r.x0);
-                const bool nearer = iz > zrow[x];
-                zrow[x] = nearer ? iz : zrow[x];
-                idrow[x] = nearer ? id : idrow[x];
-              }
+              // All kBlock pixels, also those of a block cut by the image edge: the tile buffers are
+              // kTileW wide, and pixels past the edge are never copied out.
+              static_assert(kBlock % 4 == 0 && kTileW % kBlock == 0, "blocks are whole vectors in the tile");
+              for (int x = px0; x < px0 + kBlock; x += 4) Blend4(zr, x, r, id, zrow, idrow);
             } else {
               const int64_t dy = y - py0;
               int64_t f0 = e0 + r.b[0] * dy, f1 = e1 + r.b[1] * dy, f2 = e2 + r.b[2] * dy;
@@ -572,6 +631,7 @@ void CpuRasterizer::Impl::DrawTile(const Frame& frame, int tile, int thread, con
   }
 
   ShadeTile(frame, camera, tx0, ty0, tw, th, zbuf, idbuf, out);
+  SFence();  // the tile's streamed stores are visible before the pool reports it done
 }
 
 void CpuRasterizer::Impl::ShadeTile(const Frame& frame, const PinholeCamera& camera, int tx0, int ty0, int tw, int th,
@@ -586,52 +646,69 @@ void CpuRasterizer::Impl::ShadeTile(const Frame& frame, const PinholeCamera& cam
   const Eigen::Vector3f ray00 =
       world_r * Eigen::Vector3f((0.5f - frame.cx) / frame.f, (0.5f - frame.cy) / frame.f, 1.0f) * texels;
   const Eigen::Vector3f origin = (frame.camera_position + Eigen::Vector3f::Constant(kNoiseOffsetM)) * texels;
-  // Locals: the byte stores below may alias any member or reference, which would force reloads.
+  // Locals, so that the loop keeps them in registers.
   const Shade* shades = frame_shades.data();
+  const uint8_t* axes = texture_axis.data();
   const int8_t* noise_gain = noise.data();
   const float ox = origin.x(), oy = origin.y(), oz = origin.z();
   const float dxx = ray_dx.x(), dxy = ray_dx.y(), dxz = ray_dx.z();
+  constexpr uint32_t kMask = kNoiseSize - 1;
+  constexpr uint64_t kHalf = (uint64_t{1} << 15) | (uint64_t{1} << 47);  // rounding of both products
+  // One tile row at a time into these (in L1, whole groups of four pixels), then streamed out.
+  alignas(16) uint8_t rgb[3 * kTileW + 4];
+  alignas(16) float depth[kTileW];
+  alignas(16) uint16_t cls[kTileW];
+  alignas(16) uint32_t inst[kTileW];
   for (int y = 0; y < th; ++y) {
-    const size_t row = static_cast<size_t>(ty0 + y) * frame.width + tx0;
-    uint8_t* rgb = out->rgb.data() + 3 * row;
-    float* depth = out->depth_m.data() + row;
-    uint16_t* cls = out->class_id.data() + row;
-    uint32_t* inst = out->instance_id.data() + row;
     const float* zrow = zbuf + y * kTileW;
     const uint32_t* idrow = idbuf + y * kTileW;
     const Eigen::Vector3f ray_row = ray00 + ray_dy * static_cast<float>(ty0 + y) + ray_dx * static_cast<float>(tx0);
     const float rx = ray_row.x(), ry = ray_row.y(), rz = ray_row.z();
-    for (int x = 0; x < tw; ++x) {
-      const float iz = zrow[x];
-      if (iz == 0.0f) {
-        rgb[3 * x] = rgb[3 * x + 1] = rgb[3 * x + 2] = 0;
-        depth[x] = 0.0f;
-        cls[x] = 0;
-        inst[x] = 0;
-        continue;
+    // Four pixels at a time (lanes past the image edge read "nothing" and are not copied out): depth and
+    // the texel of the hit point on each of the three axis planes in vector lanes, then per pixel its
+    // triangle's colour and ids.
+    for (int x0 = 0; x0 < tw; x0 += 4) {
+      Float4 iz;
+      std::memcpy(&iz, zrow + x0, sizeof(iz));
+      const Int4 empty = iz == 0.0f;
+      const Float4 one = {1.0f, 1.0f, 1.0f, 1.0f};
+      // Empty pixels get z = 1: their texels are finite (and unused: "nothing" has no texture).
+      const Float4 z = one / reinterpret_cast<Float4>((reinterpret_cast<Int4>(iz) & ~empty) |
+                                                      (reinterpret_cast<Int4>(one) & empty));
+      const Int4 in_range = (z >= min_depth) & (z <= max_depth) & ~empty;
+      const Float4 z_out = reinterpret_cast<Float4>(reinterpret_cast<Int4>(z) & in_range);
+      std::memcpy(depth + x0, &z_out, sizeof(z_out));
+      const float xf = static_cast<float>(x0);
+      const Float4 xs = Float4{xf, xf + 1, xf + 2, xf + 3};
+      // Texel coordinates of the hit point (positive: see kNoiseOffsetM), truncated.
+      const Int4 u = __builtin_convertvector(ox + z * (rx + dxx * xs), Int4) & kMask;
+      const Int4 v = __builtin_convertvector(oy + z * (ry + dxy * xs), Int4) & kMask;
+      const Int4 w = __builtin_convertvector(oz + z * (rz + dxz * xs), Int4) & kMask;
+      // Noise texel index per texture axis (the plane across it); axis 3 reads the zero gain at the end.
+      const Int4 texel[4] = {v | w * kNoiseSize, u | w * kNoiseSize, u | v * kNoiseSize,
+                             Int4{} + kNoiseSize * kNoiseSize};
+      uint32_t packed[4];  // RGB in the low 3 bytes
+      for (int k = 0; k < 4; ++k) {
+        const uint32_t id = idrow[x0 + k];
+        const Shade& shade = shades[id];
+        const uint32_t gain = 256 + noise_gain[texel[axes[id]][k]];
+        const uint64_t red_blue = shade.red_blue * gain + kHalf;  // < 256 each: see kMaxChannel
+        const uint32_t green = (shade.green * gain + (1u << 15)) >> 16;
+        packed[k] = static_cast<uint32_t>((red_blue >> 16) & 0xff) | green << 8 |
+                    static_cast<uint32_t>((red_blue >> 48) & 0xff) << 16;
+        cls[x0 + k] = shade.class_id;
+        inst[x0 + k] = shade.instance_id;
       }
-      const Shade shade = shades[idrow[x]];
-      const float z = 1.0f / iz;
-      int32_t gain = 256;
-      if (shade.texture_axis < 3) {
-        // Texel coordinates of the hit point on the plane across the dominant axis of the normal.
-        const float px = ox + z * (rx + dxx * x);
-        const float py = oy + z * (ry + dxy * x);
-        const float pz = oz + z * (rz + dxz * x);
-        const uint32_t u = static_cast<uint32_t>(shade.texture_axis == 0 ? py : px);
-        const uint32_t v = static_cast<uint32_t>(shade.texture_axis == 2 ? py : pz);
-        gain += noise_gain[(u & (kNoiseSize - 1)) | ((v & (kNoiseSize - 1)) * kNoiseSize)];
-      }
-      const uint32_t red = (shade.rgb[0] * gain + (1 << 15)) >> 16;
-      const uint32_t green = (shade.rgb[1] * gain + (1 << 15)) >> 16;
-      const uint32_t blue = (shade.rgb[2] * gain + (1 << 15)) >> 16;
-      depth[x] = (z >= min_depth && z <= max_depth) ? z : 0.0f;
-      cls[x] = shade.class_id;
-      inst[x] = shade.instance_id;
-      rgb[3 * x] = static_cast<uint8_t>(red);  // < 256: see kMaxChannel
-      rgb[3 * x + 1] = static_cast<uint8_t>(green);
-      rgb[3 * x + 2] = static_cast<uint8_t>(blue);
+      const uint64_t first = packed[0] | uint64_t{packed[1]} << 24 | uint64_t{packed[2]} << 48;
+      const uint32_t last = packed[2] >> 16 | packed[3] << 8;
+      std::memcpy(rgb + 3 * x0, &first, 8);
+      std::memcpy(rgb + 3 * x0 + 8, &last, 4);
     }
+    const size_t row = static_cast<size_t>(ty0 + y) * frame.width + tx0;
+    CopyOut(out->rgb.data() + 3 * row, rgb, 3 * tw);
+    CopyOut(out->depth_m.data() + row, depth, sizeof(float) * tw);
+    CopyOut(out->class_id.data() + row, cls, sizeof(uint16_t) * tw);
+    CopyOut(out->instance_id.data() + row, inst, sizeof(uint32_t) * tw);
   }
 }
 

@@ -5,7 +5,7 @@
 
 #include "gtest/gtest.h"
 #include "services/bim_ingest/world_mesh.h"
-#include "sim/render_test_scenes.h"
+#include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
 namespace {
@@ -13,6 +13,10 @@ namespace {
 using Eigen::Vector2d;
 using Eigen::Vector3d;
 using Eigen::Vector3f;
+using testing::AppendBox;
+using testing::BuildingWorld;
+using testing::CorridorViews;
+using testing::LoadBuildingWorld;
 
 constexpr double kPi = 3.14159265358979323846;
 

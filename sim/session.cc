@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/sha256.h"
 #include "common/status.h"
 
 namespace sitenav::sim {
@@ -16,7 +17,25 @@ bool Finite(const Pose& pose) { return pose.position.allFinite() && std::isfinit
 
 double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
 
+std::string NavmeshKey(const std::string& world_id, const NavmeshConfig& config) {
+  return absl::StrFormat("%s/%.4f/%.4f/%.4f/%.4f", world_id, config.agent_radius_m, config.agent_height_m,
+                         config.max_climb_m, config.max_slope_rad);
+}
+
+// Whether `object` stands in the way of `profile` (what the navmesh must go around).
+bool Blocks(const PlacedObject& object, const RobotProfile& profile) {
+  return !object.soft || !profile.passes_soft_obstacles;
+}
+
 }  // namespace
+
+struct SimSession::Content {
+  std::vector<PlacedObject> objects;
+  std::vector<std::vector<BodyId>> bodies;
+  WorldMesh render_mesh;  // empty without objects: the world's mesh is rendered
+  std::vector<size_t> first_vertex;
+  std::vector<MeshClass> classes;
+};
 
 NavmeshConfig NavmeshConfigFor(const RobotProfile& profile) {
   NavmeshConfig config;
@@ -29,8 +48,7 @@ NavmeshConfig NavmeshConfigFor(const RobotProfile& profile) {
 
 absl::StatusOr<std::shared_ptr<const Navmesh>> NavmeshCache::Get(const LoadedWorld& world,
                                                                 const NavmeshConfig& config) {
-  const std::string key = absl::StrFormat("%s/%.4f/%.4f/%.4f/%.4f", world.world_id, config.agent_radius_m,
-                                          config.agent_height_m, config.max_climb_m, config.max_slope_rad);
+  const std::string key = NavmeshKey(world.world_id, config);
   // Built under the lock: two sessions asking for the same navmesh at once get one build.
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = navmeshes_.find(key);
@@ -41,11 +59,24 @@ absl::StatusOr<std::shared_ptr<const Navmesh>> NavmeshCache::Get(const LoadedWor
   return shared;
 }
 
-std::vector<double> StoreyFloorHeights(const WorldMesh& mesh) {
-  uint16_t floor_class = 0;
-  for (const MeshClass& c : mesh.classes) {
-    if (c.name == "floor") floor_class = static_cast<uint16_t>(c.id);
+absl::StatusOr<std::shared_ptr<const Navmesh>> NavmeshCache::GetWithContent(const std::string& content_key,
+                                                                           const WorldMesh& mesh,
+                                                                           const NavmeshConfig& config) {
+  const std::string key = NavmeshKey(content_key, config);
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (auto it = content_navmeshes_.begin(); it != content_navmeshes_.end();) {
+    it = it->second.expired() ? content_navmeshes_.erase(it) : std::next(it);
   }
+  auto it = content_navmeshes_.find(key);
+  if (it != content_navmeshes_.end()) return it->second.lock();
+  SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<Navmesh> built, Navmesh::Build(mesh, config));
+  std::shared_ptr<const Navmesh> shared(std::move(built));
+  content_navmeshes_.emplace(key, shared);
+  return shared;
+}
+
+std::vector<double> StoreyFloorHeights(const WorldMesh& mesh) {
+  const uint16_t floor_class = mesh.ClassId("floor");
   std::vector<double> heights;
   if (floor_class == 0) return heights;
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
@@ -88,15 +119,25 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
 }
 
 SimSession::SimSession(SessionConfig config, std::unique_ptr<World> world, std::shared_ptr<const Navmesh> navmesh,
-                       MotionModel motion)
+                       MotionModel motion, Content content)
     : config_(std::move(config)),
       world_(std::move(world)),
       navmesh_(std::move(navmesh)),
       motion_(std::move(motion)),
+      objects_(std::move(content.objects)),
+      classes_(std::move(content.classes)),
+      object_first_vertex_(std::move(content.first_vertex)),
+      render_mesh_(std::move(content.render_mesh)),
+      object_bodies_(std::move(content.bodies)),
+      open_(objects_.size(), false),
       noise_(config_.seed) {
+  RebuildRenderer();
+}
+
+void SimSession::RebuildRenderer() {
   RasterizerOptions options;
   options.threads = std::max(1, config_.render_threads);
-  renderer_ = std::make_unique<CpuRasterizer>(world_->mesh(), options);
+  renderer_ = std::make_unique<CpuRasterizer>(objects_.empty() ? world_->mesh() : render_mesh_, options);
 }
 
 SimSession::~SimSession() = default;
@@ -116,12 +157,101 @@ absl::StatusOr<std::unique_ptr<SimSession>> SimSession::Create(SessionConfig con
     return absl::InvalidArgumentError("motion: odometry noise must be finite and not negative");
   }
   SITENAV_RETURN_IF_ERROR(Annotate(ValidateRobotProfile(config.profile), "robot_profile"));
-  SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<World> world, World::Create(config.world->mesh));
+  if (config.clutter.enabled) SITENAV_RETURN_IF_ERROR(ValidateClutterConfig(config.clutter));
+  const WorldMesh& mesh = config.world->mesh;
+  SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<World> world, World::Create(mesh));
   SITENAV_ASSIGN_OR_RETURN(MotionModel motion, MotionModel::Create(world.get(), config.profile, config.motion));
-  SITENAV_ASSIGN_OR_RETURN(std::shared_ptr<const Navmesh> navmesh,
-                           navmeshes->Get(*config.world, NavmeshConfigFor(config.profile)));
-  return std::unique_ptr<SimSession>(
-      new SimSession(std::move(config), std::move(world), std::move(navmesh), std::move(motion)));
+
+  // Content: explicit placements first, then the generated layout around them.
+  Content content;
+  const auto first_id = static_cast<uint32_t>(mesh.instances.size() + 1);
+  SITENAV_ASSIGN_OR_RETURN(content.objects, PlaceObjects(*world, config.placements, first_id));
+  if (config.clutter.enabled) {
+    LayoutInput input;
+    input.areas = config.clutter_areas.empty() ? AreasFromMesh(mesh) : config.clutter_areas;
+    input.keep_clear = config.keep_clear.empty() ? DoorwaysFromMesh(*world) : config.keep_clear;
+    input.existing = content.objects;
+    std::vector<PlacedObject> generated =
+        GenerateLayout(*world, input, config.clutter, first_id + static_cast<uint32_t>(content.objects.size()));
+    for (PlacedObject& o : generated) content.objects.push_back(std::move(o));
+  }
+  content.classes = mesh.classes;
+  std::shared_ptr<const Navmesh> navmesh;
+  const NavmeshConfig navmesh_config = NavmeshConfigFor(config.profile);
+  if (content.objects.empty()) {
+    SITENAV_ASSIGN_OR_RETURN(navmesh, navmeshes->Get(*config.world, navmesh_config));
+  } else {
+    std::string boxes;  // what the navmesh depends on, for its cache key
+    WorldMesh navmesh_mesh = mesh;
+    NavmeshConfig with_objects = navmesh_config;
+    for (const PlacedObject& o : content.objects) {
+      std::vector<BodyId>& bodies = content.bodies.emplace_back();
+      for (const BoxSpec& b : o.boxes) {
+        SITENAV_ASSIGN_OR_RETURN(BodyId body, world->AddBox(b));
+        bodies.push_back(body);
+      }
+      if (!Blocks(o, config.profile)) continue;
+      AppendBoxTriangles(o.boxes, &navmesh_mesh);
+      for (const BoxSpec& b : o.boxes) {
+        boxes += absl::StrFormat("%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f;", b.center.x(), b.center.y(), b.center.z(),
+                                 b.half_extents.x(), b.half_extents.y(), b.half_extents.z(), b.yaw_rad);
+      }
+    }
+    // Objects are never walked on: a pallet top is not floor.
+    for (const MeshClass& c : ObjectClasses()) {
+      with_objects.non_walkable_classes.push_back(c.name);
+      navmesh_mesh.classes.push_back(c);
+    }
+    SITENAV_ASSIGN_OR_RETURN(navmesh, navmeshes->GetWithContent(
+                                          absl::StrCat(config.world->world_id, "+", Sha256Hex(boxes)), navmesh_mesh,
+                                          with_objects));
+    // AppendObjects writes 8 vertices per box, object after object.
+    content.render_mesh = mesh;
+    size_t vertex = mesh.vertices.size();
+    for (const PlacedObject& o : content.objects) {
+      content.first_vertex.push_back(vertex);
+      vertex += 8 * o.boxes.size();
+    }
+    AppendObjects(content.objects, &content.render_mesh);
+    content.classes = content.render_mesh.classes;
+  }
+  return std::unique_ptr<SimSession>(new SimSession(std::move(config), std::move(world), std::move(navmesh),
+                                                    std::move(motion), std::move(content)));
+}
+
+std::vector<bool> SimSession::OpenObjects() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return open_;
+}
+
+void SimSession::SetObjectBoxes(size_t i, const std::vector<BoxSpec>& boxes) {
+  std::vector<BodyId>& bodies = object_bodies_[i];
+  for (size_t k = 0; k < boxes.size(); ++k) {
+    const std::optional<BoxSpec> now = world_->Box(bodies[k]);
+    if (now && now->half_extents == boxes[k].half_extents) {
+      if (now->center != boxes[k].center || now->yaw_rad != boxes[k].yaw_rad) {
+        (void)world_->MoveBox(bodies[k], boxes[k].center, boxes[k].yaw_rad);  // the body exists
+      }
+    } else {
+      // A lid that stands up changes its extents: a new body.
+      (void)world_->RemoveBox(bodies[k]);
+      absl::StatusOr<BodyId> body = world_->AddBox(boxes[k]);  // a box it took before: valid
+      if (body.ok()) bodies[k] = *body;
+    }
+  }
+  WorldMesh moved;
+  AppendBoxTriangles(boxes, &moved);
+  std::copy(moved.vertices.begin(), moved.vertices.end(), render_mesh_.vertices.begin() + object_first_vertex_[i]);
+}
+
+void SimSession::Open(ActionOutcome* out) {
+  const int i = OpenableInReach(objects_, open_, state_.robot.pose, config_.profile.action_space.open_reach_m);
+  if (i < 0) return;
+  SetObjectBoxes(i, OpenedBoxes(objects_[i], state_.robot.pose.position.head<2>()));
+  RebuildRenderer();
+  open_[i] = true;
+  out->opened_instance_id = objects_[i].instance_id;
+  ++state_.object_interactions;
 }
 
 void SimSession::UpdateDerived() {
@@ -183,8 +313,17 @@ absl::StatusOr<SessionState> SimSession::Place(const PlaceRequest& request) {
     r.land_energy_j = p.land_energy_j;
     r.air_energy_j = p.air_energy_j;
     r.switch_energy_j = p.switch_energy_j;
+    state_.object_interactions = previous.object_interactions;
   }
-  if (request.reset_world) video_.clear();
+  if (request.reset_world) {
+    video_.clear();
+    const bool any_open = std::find(open_.begin(), open_.end(), true) != open_.end();
+    for (size_t i = 0; i < objects_.size(); ++i) {
+      if (open_[i]) SetObjectBoxes(i, objects_[i].boxes);
+      open_[i] = false;
+    }
+    if (any_open) RebuildRenderer();
+  }
   state_.odometry = state_.robot.pose;
   state_.placed = true;
   UpdateDerived();
@@ -212,6 +351,7 @@ absl::StatusOr<StepOutcome> SimSession::Step(const std::vector<Action>& actions,
     const Pose before = state_.robot.pose;
     result = motion_.Step(action, &state_.robot);
     if (result.executed && action == Action::kStop) state_.stopped = true;
+    if (result.executed && action == Action::kOpen) Open(&result);
     if (result.executed) {
       // Odometry: the true motion in the body frame, applied to the odometry pose, plus noise that
       // grows with distance and angle (dead reckoning drifts).

@@ -6,6 +6,13 @@
 //   StepOutcome step = session->Step({Action::kMoveForward, Action::kTurnLeft}, {});
 //   SITENAV_ASSIGN_OR_RETURN(std::vector<CameraRender> frames, session->Render({}, std::nullopt));
 //
+// With content (SessionConfig::clutter, placements; sim/clutter.h) the session's World holds the objects as
+// boxes (soft ones passable), its renders show them (the world mesh plus their triangles, under the
+// catalogue's classes) and its navmesh is built around the objects that block its robot. OPEN opens the
+// openable object in reach in front of the robot (OpenableInReach): a door leaf swings away from the
+// robot, a container's door or lid opens and shows what is inside; the renderer is rebuilt on the
+// changed mesh (a few milliseconds on the sample building). Placing with reset_world closes them again.
+//
 // A session is thread-safe: its calls are serialised by its own mutex, so calls on different sessions
 // run in parallel. The same configuration, placements and actions give bit-identical states and images.
 #ifndef SITENAV_SIM_SESSION_H_
@@ -23,6 +30,7 @@
 
 #include "Eigen/Geometry"
 #include "absl/status/statusor.h"
+#include "sim/clutter.h"
 #include "sim/motion.h"
 #include "sim/navmesh.h"
 #include "sim/renderer.h"
@@ -36,10 +44,15 @@ namespace sitenav::sim {
 class NavmeshCache {
  public:
   absl::StatusOr<std::shared_ptr<const Navmesh>> Get(const LoadedWorld& world, const NavmeshConfig& config);
+  // The navmesh of `mesh`, a world with objects identified by `content_key`. Layouts change per episode,
+  // so these are shared only while some session holds them.
+  absl::StatusOr<std::shared_ptr<const Navmesh>> GetWithContent(const std::string& content_key, const WorldMesh& mesh,
+                                                                const NavmeshConfig& config);
 
  private:
   std::mutex mutex_;
-  std::map<std::string, std::shared_ptr<const Navmesh>> navmeshes_;  // guarded by mutex_
+  std::map<std::string, std::shared_ptr<const Navmesh>> navmeshes_;           // guarded by mutex_
+  std::map<std::string, std::weak_ptr<const Navmesh>> content_navmeshes_;  // guarded by mutex_
 };
 
 // The navmesh parameters of a robot body.
@@ -58,6 +71,13 @@ struct SessionConfig {
   int video_buffer_frames = 20;
   // Threads of each render.
   int render_threads = 1;
+  // Construction-site content (sim/clutter.h). Generated clutter goes into clutter_areas (empty: the
+  // floor of the mesh, AreasFromMesh) and keeps off keep_clear (empty: the doorways of the mesh,
+  // DoorwaysFromMesh); a BIM building's spaces and doors may be passed here instead.
+  ClutterConfig clutter;
+  std::vector<FunctionalArea> clutter_areas;
+  std::vector<KeepClearDisc> keep_clear;
+  std::vector<ObjectPlacement> placements;
 };
 
 // The robot's state with what the session adds to the motion model's.
@@ -67,6 +87,7 @@ struct SessionState {
   bool placed = false;
   bool stopped = false;    // STOP executed; motion refused until the next placement
   int storey = -1;         // storey of the ground under the robot (from the mesh instance), -1 unknown
+  uint32_t object_interactions = 0;  // successful OPENs since the last reset
 };
 
 struct PlaceRequest {
@@ -113,13 +134,20 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images);
 
 class SimSession {
  public:
-  // INVALID_ARGUMENT for a profile that cannot be simulated; the navmesh's error when it cannot be built.
+  // INVALID_ARGUMENT for a profile that cannot be simulated or bad content (ValidateClutterConfig,
+  // PlaceObjects); the navmesh's error when it cannot be built.
   static absl::StatusOr<std::unique_ptr<SimSession>> Create(SessionConfig config, NavmeshCache* navmeshes);
   ~SimSession();
 
   const SessionConfig& config() const { return config_; }
   const Navmesh& navmesh() const { return *navmesh_; }
   const World& world() const { return *world_; }
+  // The placed objects (closed), by instance id; immutable.
+  const std::vector<PlacedObject>& objects() const { return objects_; }
+  // Which of objects() are open now.
+  std::vector<bool> OpenObjects() const;
+  // The classes of what renders show: the world's, and the catalogue's when there are objects.
+  const std::vector<MeshClass>& classes() const { return classes_; }
 
   // Places the robot. INVALID_ARGUMENT for a pose that is not finite or where the body cannot be (in a
   // wall, no ground), naming what is in the way.
@@ -142,15 +170,27 @@ class SimSession {
   SessionState state() const;
 
  private:
+  struct Content;
   SimSession(SessionConfig config, std::unique_ptr<World> world, std::shared_ptr<const Navmesh> navmesh,
-             MotionModel motion);
+             MotionModel motion, Content content);
   void UpdateDerived();  // storey from the ground under the robot
+  // Opens what OPEN reaches from the robot's pose; sets out->opened_instance_id.
+  void Open(ActionOutcome* out);
+  // Moves object i's boxes in the World and the render mesh (the renderer is rebuilt by the caller).
+  void SetObjectBoxes(size_t i, const std::vector<BoxSpec>& boxes);
+  void RebuildRenderer();
 
   const SessionConfig config_;
   const std::unique_ptr<World> world_;
   const std::shared_ptr<const Navmesh> navmesh_;
   const MotionModel motion_;
+  const std::vector<PlacedObject> objects_;
+  const std::vector<MeshClass> classes_;
+  const std::vector<size_t> object_first_vertex_;  // of each object's boxes in render_mesh_
   mutable std::mutex mutex_;
+  WorldMesh render_mesh_;                          // guarded by mutex_
+  std::vector<std::vector<BodyId>> object_bodies_; // guarded by mutex_
+  std::vector<bool> open_;                         // guarded by mutex_
   SessionState state_;                            // guarded by mutex_
   std::mt19937_64 noise_;                         // guarded by mutex_
   std::unique_ptr<CpuRasterizer> renderer_;       // guarded by mutex_

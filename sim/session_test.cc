@@ -1,10 +1,14 @@
 #include "sim/session.h"
 
+#include <chrono>
+#include <cmath>
+#include <iostream>
 #include <thread>
 
 #include "common/file.h"
 #include "gtest/gtest.h"
 #include "services/bim_ingest/ingest.h"
+#include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
 namespace {
@@ -203,6 +207,224 @@ TEST(VisibleInstancesTest, CountsPixelsBoxesAndNearestDepth) {
   EXPECT_FLOAT_EQ(seen[1].min_depth_m, 0.9f);
   EXPECT_EQ(seen[1].y_min, 1);
   EXPECT_EQ(seen[1].y_max, 3);
+}
+
+// ---- Construction-site content (sim/clutter.h): rigid look-alikes block, soft sheets let the robot
+// through, semantic ids show the placed object, OPEN swings a door leaf and opens a container.
+
+ObjectPlacement Placement(std::string category, Pose pose, double scale = 1.0, bool soft = false, bool openable = false,
+                          std::vector<std::string> contents = {}) {
+  return {std::move(category), pose, scale, soft, openable, std::move(contents)};
+}
+
+std::unique_ptr<SimSession> MustCreateWithObjects(const std::string& profile, std::vector<ObjectPlacement> placements) {
+  SessionConfig config;
+  config.session_id = "content";
+  config.world = SampleWorld();
+  config.profile = *FindRobotProfile(profile);
+  config.placements = std::move(placements);
+  auto session = SimSession::Create(std::move(config), &Navmeshes());
+  EXPECT_TRUE(session.ok()) << session.status();
+  return session.ok() ? *std::move(session) : nullptr;
+}
+
+// The ground-floor corridor runs along y = 7.5 (y 6..9, x 0..20); the robot faces +x at x = 6.
+constexpr double kCorridorY = 7.5;
+
+// A tarp across the corridor at x = 7.5: 2.7 m of its 2.8 m free width.
+ObjectPlacement TarpAcross(bool soft) { return Placement("tarp", {{7.5, kCorridorY, 0}, M_PI / 2}, 0.9, soft); }
+
+TEST(ContentSessionTest, RigidLookAlikeBlocksWhereTheSoftTarpLetsTheQuadrupedThrough) {
+  ASSERT_TRUE(FindRobotProfile("quadruped")->passes_soft_obstacles);
+  for (bool soft : {false, true}) {
+    SCOPED_TRACE(soft ? "soft tarp" : "rigid look-alike");
+    auto session = MustCreateWithObjects("quadruped", {TarpAcross(soft)});
+    ASSERT_TRUE(session);
+    ASSERT_EQ(session->objects().size(), 1u);
+    const uint32_t tarp = session->objects()[0].instance_id;
+    EXPECT_EQ(session->objects()[0].soft, soft);
+    PlaceRequest place;
+    place.pose = Pose{{6.0, kCorridorY, 0}, 0};
+    ASSERT_TRUE(session->Place(place).ok());
+    auto step = session->Step(std::vector<Action>(8, Action::kMoveForward), {});
+    ASSERT_TRUE(step.ok()) << step.status();
+    bool collided = false, pushed = false;
+    for (const ActionOutcome& r : step->results) {
+      collided |= r.collided;
+      pushed |= std::find(r.pushed_through.begin(), r.pushed_through.end(), tarp) != r.pushed_through.end();
+    }
+    const double x = step->state.robot.pose.position.x();
+    // The navmesh goes around the rigid one (through the classroom), straight through the soft one.
+    auto around = session->navmesh().GeodesicDistance({6.0, kCorridorY, 0}, {{9.0, kCorridorY, 0}});
+    ASSERT_TRUE(around.ok());
+    if (soft) {
+      EXPECT_FALSE(collided);
+      EXPECT_TRUE(pushed);
+      EXPECT_GT(x, 8.0);
+      EXPECT_LT(around->distance_m, 3.2);
+    } else {
+      EXPECT_TRUE(collided);
+      EXPECT_FALSE(pushed);
+      EXPECT_LT(x, 7.5 - 0.28 + 0.01);
+      EXPECT_GT(around->distance_m, 5.0);
+    }
+  }
+}
+
+TEST(ContentSessionTest, SemanticIdsShowThePlacedObject) {
+  auto session = MustCreateWithObjects("quadruped", {Placement("fire extinguisher", {{8.5, kCorridorY, 0}, 0})});
+  ASSERT_TRUE(session);
+  const PlacedObject& extinguisher = session->objects()[0];
+  const uint16_t class_id = FindObjectCategory("fire extinguisher")->class_id;
+  EXPECT_EQ(extinguisher.class_id, class_id);
+  EXPECT_TRUE(std::any_of(session->classes().begin(), session->classes().end(),
+                          [&](const MeshClass& c) { return c.id == class_id && c.name == "fire extinguisher"; }));
+  auto frames = session->Render({"front"}, Pose{{6.0, kCorridorY, 0}, 0});
+  ASSERT_TRUE(frames.ok()) << frames.status();
+  const CameraRender& front = (*frames)[0];
+  const RenderTargets& images = front.images;
+  // The pixel where the extinguisher's middle projects sees the extinguisher ...
+  const Eigen::Vector3d middle = front.world_from_camera.inverse() * (extinguisher.pose.position + Eigen::Vector3d(0, 0, 0.3));
+  const double f = 0.5 * images.width_px / std::tan(0.5 * front.camera->hfov_rad);
+  const int u = static_cast<int>(images.width_px / 2.0 + f * middle.x() / middle.z());
+  const int v = static_cast<int>(images.height_px / 2.0 + f * middle.y() / middle.z());
+  const size_t at = static_cast<size_t>(v) * images.width_px + u;
+  EXPECT_EQ(images.instance_id[at], extinguisher.instance_id);
+  EXPECT_EQ(images.class_id[at], class_id);
+  EXPECT_NEAR(images.depth_m[at], middle.z() - 0.1, 0.05) << "its near side";
+  // ... and all of its pixels carry its class.
+  int pixels = 0;
+  for (size_t i = 0; i < images.instance_id.size(); ++i) {
+    if (images.instance_id[i] != extinguisher.instance_id) continue;
+    ++pixels;
+    EXPECT_EQ(images.class_id[i], class_id);
+  }
+  EXPECT_GT(pixels, 1000);
+}
+
+TEST(ContentSessionTest, OpenSwingsADoorPanelAndResetClosesIt) {
+  // The door between the corridor and the laboratory at (8, 9), from the BIM model.
+  auto building = testing::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
+  ASSERT_TRUE(building.ok()) << building.status();
+  const bim::Opening* door = nullptr;
+  for (const bim::Opening& d : building->model.doors) {
+    if ((d.position.head<2>() - Eigen::Vector2d(8, 9)).norm() < 0.3 && std::abs(d.position.z()) < 0.1) door = &d;
+  }
+  ASSERT_NE(door, nullptr);
+  ASSERT_GE(door->width_m, 0.9);
+  // The leaf's x along the wall, its y through it.
+  const double yaw = std::atan2(door->normal.y(), door->normal.x()) - M_PI / 2;
+  auto session = MustCreateWithObjects("mobile_manipulator", {Placement("door panel", {door->position, yaw}, 1.0, false, true)});
+  ASSERT_TRUE(session);
+  const uint32_t panel = session->objects()[0].instance_id;
+  const uint16_t panel_class = FindObjectCategory("door panel")->class_id;
+
+  // In front of it in the corridor, facing it.
+  PlaceRequest place;
+  place.pose = Pose{{8.0, 8.2, 0}, M_PI / 2};
+  place.reset_world = true;
+  ASSERT_TRUE(session->Place(place).ok());
+  auto closed = session->Render({}, std::nullopt);
+  ASSERT_TRUE(closed.ok());
+  const RenderTargets& before = (*closed)[0].images;
+  const size_t centre = static_cast<size_t>(before.height_px / 2) * before.width_px + before.width_px / 2;
+  EXPECT_EQ(before.instance_id[centre], panel);
+  EXPECT_EQ(before.class_id[centre], panel_class);
+
+  // Shut, it blocks.
+  auto blocked = session->Step(std::vector<Action>(12, Action::kMoveForward), {});
+  ASSERT_TRUE(blocked.ok());
+  EXPECT_LT(blocked->state.robot.pose.position.y(), 9.0 - 0.27);
+  ASSERT_TRUE(session->Place(place).ok());
+
+  const auto start = std::chrono::steady_clock::now();
+  auto opened = session->Step({Action::kOpen}, {});
+  const double open_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(opened.ok());
+  EXPECT_EQ(opened->results[0].opened_instance_id, panel);
+  EXPECT_EQ(opened->state.object_interactions, 1u);
+  EXPECT_EQ(session->OpenObjects(), std::vector<bool>{true});
+  std::cout << "OPEN with a renderer rebuild: " << open_ms << " ms\n";
+  auto open_render = session->Render({}, std::nullopt);
+  ASSERT_TRUE(open_render.ok());
+  const RenderTargets& after = (*open_render)[0].images;
+  EXPECT_NE(after.rgb, before.rgb);
+  EXPECT_NE(after.instance_id[centre], panel) << "the laboratory behind the door";
+  EXPECT_TRUE(after.depth_m[centre] == 0 || after.depth_m[centre] > before.depth_m[centre] + 1.0)
+      << "farther, or beyond the camera's range";
+  // Nothing more to open; the robot walks through.
+  EXPECT_EQ(session->Step({Action::kOpen}, {})->results[0].opened_instance_id, 0u);
+  auto through = session->Step(std::vector<Action>(24, Action::kMoveForward), {});
+  ASSERT_TRUE(through.ok());
+  EXPECT_GT(through->state.robot.pose.position.y(), 9.3);
+
+  // A reset closes it: the same image as before.
+  ASSERT_TRUE(session->Place(place).ok());
+  auto reset = session->Render({}, std::nullopt);
+  ASSERT_TRUE(reset.ok());
+  EXPECT_EQ((*reset)[0].images.rgb, before.rgb);
+  EXPECT_EQ(session->OpenObjects(), std::vector<bool>{false});
+  EXPECT_EQ(session->state().object_interactions, 0u);
+}
+
+TEST(ContentSessionTest, OpeningACabinetShowsWhatIsInside) {
+  // A cabinet against the corridor's south wall (y 6.1), its door facing north.
+  auto session = MustCreateWithObjects("mobile_manipulator",
+                            {Placement("cabinet", {{9.0, 6.35, 0}, 0}, 1.0, false, true, {"fire extinguisher"})});
+  ASSERT_TRUE(session);
+  ASSERT_EQ(session->objects().size(), 2u);
+  const uint32_t item = session->objects()[1].instance_id;
+  EXPECT_EQ(session->objects()[1].container_id, session->objects()[0].instance_id);
+  PlaceRequest place;
+  place.pose = Pose{{9.3, 7.5, 0}, -M_PI / 2};
+  ASSERT_TRUE(session->Place(place).ok());
+  auto visible = [&] {
+    auto frames = session->Render({}, std::nullopt);
+    EXPECT_TRUE(frames.ok());
+    for (const VisibleInstance& v : VisibleInstances((*frames)[0].images)) {
+      if (v.instance_id == item) return true;
+    }
+    return false;
+  };
+  EXPECT_FALSE(visible()) << "hidden in the closed cabinet";
+  auto opened = session->Step({Action::kOpen}, {});
+  ASSERT_TRUE(opened.ok());
+  EXPECT_EQ(opened->results[0].opened_instance_id, session->objects()[0].instance_id);
+  EXPECT_TRUE(visible());
+}
+
+TEST(ContentSessionTest, GeneratedClutterIsPerSeedAndSharesItsNavmesh) {
+  auto make = [](uint64_t seed, const std::string& id) {
+    SessionConfig config;
+    config.session_id = id;
+    config.world = SampleWorld();
+    config.profile = *FindRobotProfile("quadruped");
+    config.clutter.enabled = true;
+    config.clutter.layout_seed = seed;
+    config.clutter.soft_obstacle_count = 2;
+    auto session = SimSession::Create(std::move(config), &Navmeshes());
+    EXPECT_TRUE(session.ok()) << session.status();
+    return *std::move(session);
+  };
+  auto a = make(1, "a");
+  auto b = make(1, "b");
+  auto c = make(2, "c");
+  ASSERT_GT(a->objects().size(), 20u);
+  EXPECT_EQ(&a->navmesh(), &b->navmesh()) << "same layout, same body";
+  EXPECT_NE(&a->navmesh(), &c->navmesh());
+  EXPECT_EQ(a->objects()[0].pose.position, b->objects()[0].pose.position);
+  EXPECT_NE(a->objects()[0].pose.position, c->objects()[0].pose.position);
+  EXPECT_EQ(a->objects()[0].instance_id, SampleWorld()->mesh.instances.size() + 1);
+  // Less navigable floor than the empty building.
+  auto empty = SimSession::Create([] {
+    SessionConfig config;
+    config.session_id = "empty";
+    config.world = SampleWorld();
+    config.profile = *FindRobotProfile("quadruped");
+    return config;
+  }(), &Navmeshes());
+  ASSERT_TRUE(empty.ok());
+  EXPECT_LT(a->navmesh().Info().navigable_area_m2, (*empty)->navmesh().Info().navigable_area_m2 - 10);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/numbers.h"
@@ -15,6 +16,7 @@
 #include "common/upload.h"
 #include "opencv2/core.hpp"
 #include "opencv2/imgproc.hpp"
+#include "sim/clutter.h"
 #include "sim/profile_proto.h"
 #include "sim/session.h"
 #include "sim/world_library.h"
@@ -74,17 +76,19 @@ v1::RobotState StateProto(const SessionState& s, const RobotProfile& profile) {
   if (battery_j > 0) energy->set_battery_used_fraction(std::min(1.0, s.robot.energy_j() / battery_j));
   out.set_storey_index(s.storey);
   out.set_stopped(s.stopped);
+  out.set_object_interactions(s.object_interactions);
   return out;
 }
 
-v1::WorldInfo WorldInfoProto(const LoadedWorld& world) {
+// `classes`: what a session's renders show (the world's and its objects'); null = the world's.
+v1::WorldInfo WorldInfoProto(const LoadedWorld& world, const std::vector<MeshClass>* classes = nullptr) {
   v1::WorldInfo info;
   info.set_world_id(world.world_id);
   info.set_building_id(world.building_id);
   info.set_triangle_count(world.mesh.triangle_count());
   const auto [low, high] = world.mesh.Bounds();
   ToProto(Eigen::AlignedBox3d(low.cast<double>(), high.cast<double>()), info.mutable_bounds());
-  for (const MeshClass& c : world.mesh.classes) {
+  for (const MeshClass& c : classes != nullptr ? *classes : world.mesh.classes) {
     v1::SemanticClass* out = info.add_classes();
     out->set_class_id(c.id);
     out->set_name(c.name);
@@ -92,17 +96,64 @@ v1::WorldInfo WorldInfoProto(const LoadedWorld& world) {
   return info;
 }
 
+ClutterConfig ClutterFromProto(const v1::ClutterConfig& c) {
+  ClutterConfig out;
+  out.enabled = c.enabled();
+  out.layout_seed = c.layout_seed();
+  out.categories.assign(c.categories().begin(), c.categories().end());
+  if (c.has_density_per_m2()) out.density_per_m2 = c.density_per_m2();
+  out.soft_obstacle_count = c.soft_obstacle_count();
+  out.rigid_lookalike_count = c.rigid_lookalike_count();
+  out.openable_container_count = c.openable_container_count();
+  return out;
+}
+
+v1::ClutterConfig ClutterToProto(const ClutterConfig& c) {
+  v1::ClutterConfig out;
+  out.set_enabled(c.enabled);
+  out.set_layout_seed(c.layout_seed);
+  for (const std::string& name : c.categories) out.add_categories(name);
+  out.set_density_per_m2(c.density_per_m2);
+  out.set_soft_obstacle_count(c.soft_obstacle_count);
+  out.set_rigid_lookalike_count(c.rigid_lookalike_count);
+  out.set_openable_container_count(c.openable_container_count);
+  return out;
+}
+
+// The library (PlaceObjects) checks categories and what each may be; here only the proto's numbers.
+absl::StatusOr<std::vector<ObjectPlacement>> PlacementsFromProto(
+    const google::protobuf::RepeatedPtrField<v1::ObjectPlacement>& placements) {
+  constexpr int kMaxPlacements = 1000;
+  if (placements.size() > kMaxPlacements) {
+    return absl::InvalidArgumentError(absl::StrCat("placements: ", placements.size(), " is more than ", kMaxPlacements));
+  }
+  std::vector<ObjectPlacement> out;
+  for (int i = 0; i < placements.size(); ++i) {
+    const v1::ObjectPlacement& p = placements[i];
+    ObjectPlacement o;
+    o.category = p.category();
+    SITENAV_ASSIGN_OR_RETURN(o.pose, PoseFromProto(p.pose(), absl::StrCat("placements[", i, "].pose").c_str()));
+    if (p.has_scale()) o.scale = p.scale();
+    o.soft = p.soft();
+    o.openable = p.openable();
+    o.contents.assign(p.contents().begin(), p.contents().end());
+    out.push_back(std::move(o));
+  }
+  return out;
+}
+
 v1::SimSession SessionProto(const SimSession& session) {
   v1::SimSession out;
   const SessionConfig& config = session.config();
   out.set_session_id(config.session_id);
-  *out.mutable_world() = WorldInfoProto(*config.world);
+  *out.mutable_world() = WorldInfoProto(*config.world, &session.classes());
   *out.mutable_profile() = ProfileToProto(config.profile);
   out.set_seed(config.seed);
   out.mutable_motion()->set_disable_sliding(!config.motion.allow_sliding);
   out.mutable_motion()->set_odometry_position_noise_m(config.odometry_position_noise_m);
   out.mutable_motion()->set_odometry_yaw_noise_rad(config.odometry_yaw_noise_rad);
   out.mutable_motion()->set_video_buffer_frames(config.video_buffer_frames);
+  *out.mutable_clutter() = ClutterToProto(config.clutter);
   const NavmeshInfo& nav = session.navmesh().Info();
   v1::NavmeshInfo* navmesh = out.mutable_navmesh();
   navmesh->set_agent_radius_m(nav.config.agent_radius_m);
@@ -222,7 +273,7 @@ absl::Status Observe(SimSession& session, const v1::ObservationSpec& spec, const
   std::vector<std::string> names(spec.camera_names().begin(), spec.camera_names().end());
   SITENAV_ASSIGN_OR_RETURN(std::vector<CameraRender> renders, session.Render(names, pose, record));
   const SessionState state = session.state();
-  const WorldMesh& mesh = session.world().mesh();
+  const std::vector<MeshClass>& classes = session.classes();
   for (const CameraRender& render : renders) {
     SITENAV_RETURN_IF_ERROR(FrameProto(render, spec, state.robot.step_count, observation->add_frames()));
     if (!ground_truth || truths == nullptr) continue;
@@ -232,7 +283,7 @@ absl::Status Observe(SimSession& session, const v1::ObservationSpec& spec, const
       v1::VisibleInstance* out = truth->add_visible();
       out->set_instance_id(v.instance_id);
       out->set_class_id(v.class_id);
-      for (const MeshClass& c : mesh.classes) {
+      for (const MeshClass& c : classes) {
         if (c.id == v.class_id) out->set_category(c.name);
       }
       out->set_pixel_count(v.pixel_count);
@@ -308,9 +359,6 @@ grpc::Status SimServiceImpl::CreateSimSession(grpc::ServerContext*, const v1::Cr
       return absl::InvalidArgumentError(absl::StrCat("session_id: '", request->session_id().substr(0, 130),
                                                      "' is not 1-128 characters of [A-Za-z0-9._-]"));
     }
-    if (request->clutter().enabled() || request->placements_size() > 0) {
-      return absl::UnimplementedError("clutter and placed objects are not simulated yet");
-    }
     // An existing session with this id is the answer to a retried create.
     if (auto existing = sessions_->Get(request->session_id()); existing.ok()) {
       *response->mutable_session() = SessionProto(**existing);
@@ -344,6 +392,8 @@ grpc::Status SimServiceImpl::CreateSimSession(grpc::ServerContext*, const v1::Cr
       config.video_buffer_frames = static_cast<int>(std::min<uint32_t>(request->motion().video_buffer_frames(), 100000));
     }
     config.render_threads = options_.render_threads;
+    config.clutter = ClutterFromProto(request->clutter());
+    SITENAV_ASSIGN_OR_RETURN(config.placements, PlacementsFromProto(request->placements()));
     SITENAV_ASSIGN_OR_RETURN(std::unique_ptr<SimSession> created, SimSession::Create(std::move(config), navmeshes_.get()));
     std::shared_ptr<SimSession> session(std::move(created));
     absl::Status added = sessions_->Add(session);
@@ -614,6 +664,71 @@ grpc::Status SimServiceImpl::SampleNavigablePoints(grpc::ServerContext*, const v
       out->set_found(p.found);
       ToProto(p.point, out->mutable_point());
       out->set_island_id(p.island);
+    }
+    return absl::OkStatus();
+  };
+  return ToGrpcStatus(run());
+}
+
+grpc::Status SimServiceImpl::ListObjectInstances(grpc::ServerContext*, const v1::ListObjectInstancesRequest* request,
+                                                 v1::ListObjectInstancesResponse* response) {
+  auto run = [&]() -> absl::Status {
+    SITENAV_ASSIGN_OR_RETURN(std::shared_ptr<SimSession> session, sessions_->Get(request->session_id()));
+    if (!request->space_code().empty()) {
+      return absl::UnimplementedError("space_code: the simulator does not know the world's spaces yet");
+    }
+    auto wanted = [&](const std::string& category) {
+      return request->categories().empty() ||
+             std::find(request->categories().begin(), request->categories().end(), category) != request->categories().end();
+    };
+    // The building's windows and columns, from their triangles (doors are holes in the mesh: a door
+    // panel placed in one is an object).
+    const WorldMesh& mesh = session->world().mesh();
+    std::map<uint16_t, v1::ElementCategory> elements;
+    for (const auto& [name, category] : {std::pair<const char*, v1::ElementCategory>{"window", v1::ELEMENT_CATEGORY_WINDOW},
+                                         {"column", v1::ELEMENT_CATEGORY_COLUMN}}) {
+      if (mesh.ClassId(name) != 0 && wanted(name)) elements[mesh.ClassId(name)] = category;
+    }
+    std::vector<Eigen::AlignedBox3d> bounds(mesh.instances.size());
+    for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+      const uint32_t instance = mesh.triangle_instance[t];
+      if (instance == 0 || instance > mesh.instances.size()) continue;
+      for (int k = 0; k < 3; ++k) bounds[instance - 1].extend(mesh.vertices[mesh.triangles[t][k]].cast<double>());
+    }
+    for (size_t i = 0; i < mesh.instances.size(); ++i) {
+      const MeshInstance& m = mesh.instances[i];
+      auto element = elements.find(static_cast<uint16_t>(m.class_id));
+      if (element == elements.end() || bounds[i].isEmpty()) continue;
+      v1::ObjectInstance* out = response->add_instances();
+      out->set_instance_id(static_cast<uint32_t>(i + 1));
+      out->set_class_id(m.class_id);
+      out->set_category(element->second == v1::ELEMENT_CATEGORY_WINDOW ? "window" : "column");
+      ToProto(bounds[i].center(), out->mutable_position());
+      ToProto(bounds[i], out->mutable_bounds());
+      out->set_storey_index(m.storey);
+      v1::PlaceRef* ref = out->mutable_element();
+      ref->set_code(m.code);
+      ref->set_category(element->second);
+      ref->set_name(m.name);
+      ref->set_storey_index(m.storey);
+      ref->set_ifc_global_id(m.global_id);
+    }
+    const std::vector<bool> open = session->OpenObjects();
+    for (size_t i = 0; i < session->objects().size(); ++i) {
+      const PlacedObject& o = session->objects()[i];
+      if (!wanted(o.category)) continue;
+      const Eigen::AlignedBox3d box = BoxBounds(o.boxes);  // as placed (closed)
+      v1::ObjectInstance* out = response->add_instances();
+      out->set_instance_id(o.instance_id);
+      out->set_class_id(o.class_id);
+      out->set_category(o.category);
+      ToProto(box.center(), out->mutable_position());
+      ToProto(box, out->mutable_bounds());
+      out->set_storey_index(o.storey);
+      out->set_soft(o.soft);
+      out->set_openable(o.openable);
+      out->set_is_open(i < open.size() && open[i]);
+      out->set_container_instance_id(o.container_id);
     }
     return absl::OkStatus();
   };

@@ -5,8 +5,9 @@
 //   runtime.AddService(&service);
 //
 // Sessions live in memory, at most --max_sessions at once; uploaded worlds persist under --data_dir.
-// ListObjectInstances and clutter (ClutterConfig, ObjectPlacement) are not implemented yet and answer
-// UNIMPLEMENTED. Thread-safe.
+// Clutter (ClutterConfig) and placed objects (ObjectPlacement) go to sim/clutter.h; ListObjectInstances
+// lists them with the building's windows and columns (filtering by space_code is not available yet:
+// UNIMPLEMENTED). Thread-safe.
 #ifndef SITENAV_SIM_SIM_SERVICE_H_
 #define SITENAV_SIM_SIM_SERVICE_H_
 
@@ -65,6 +66,8 @@ class SimServiceImpl final : public v1::SimService::Service {
   grpc::Status SnapToNavmesh(grpc::ServerContext*, const v1::SnapToNavmeshRequest*, v1::SnapToNavmeshResponse*) override;
   grpc::Status SampleNavigablePoints(grpc::ServerContext*, const v1::SampleNavigablePointsRequest*,
                                      v1::SampleNavigablePointsResponse*) override;
+  grpc::Status ListObjectInstances(grpc::ServerContext*, const v1::ListObjectInstancesRequest*,
+                                   v1::ListObjectInstancesResponse*) override;
 
  private:
   const SimServiceOptions options_;

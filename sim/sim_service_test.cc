@@ -339,5 +339,87 @@ TEST(SimServiceTest, BadRequestsGetTheContractsCodes) {
   }
 }
 
+TEST(SimServiceTest, ClutterAndPlacedObjectsAreListed) {
+  Server server;
+  const std::string world = UploadSample(server.stub());
+  v1::CreateSimSessionRequest request;
+  request.set_session_id("clutter");
+  request.mutable_world()->set_world_id(world);
+  request.set_robot_profile_name("quadruped");
+  request.mutable_clutter()->set_enabled(true);
+  request.mutable_clutter()->set_layout_seed(4);
+  request.mutable_clutter()->set_soft_obstacle_count(1);
+  v1::ObjectPlacement* extinguisher = request.add_placements();
+  extinguisher->set_category("fire extinguisher");
+  *extinguisher->mutable_pose() = Corridor();
+  extinguisher->mutable_pose()->mutable_position()->set_x_m(8.5);
+  {
+    Context c;
+    v1::CreateSimSessionResponse response;
+    grpc::Status status = server.stub().CreateSimSession(&c.context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(response.session().clutter().layout_seed(), 4u);
+    bool named = false;
+    for (const v1::SemanticClass& c : response.session().world().classes()) named |= c.name() == "fire extinguisher";
+    EXPECT_TRUE(named) << "object classes are the world's classes";
+  }
+  v1::ListObjectInstancesResponse all;
+  {
+    Context c;
+    v1::ListObjectInstancesRequest list;
+    list.set_session_id("clutter");
+    ASSERT_TRUE(server.stub().ListObjectInstances(&c.context, list, &all).ok());
+  }
+  int windows = 0, columns = 0, soft = 0, generated = 0;
+  const v1::ObjectInstance* placed = nullptr;
+  for (const v1::ObjectInstance& o : all.instances()) {
+    windows += o.category() == "window";
+    columns += o.category() == "column";
+    soft += o.soft();
+    if (o.category() == "window") {
+      EXPECT_EQ(o.element().code().substr(0, 1), "W");
+    }
+    if (o.category() == "fire extinguisher" && std::abs(o.position().x_m() - 8.5) < 0.01) placed = &o;
+    generated += o.category() != "window" && o.category() != "column";
+  }
+  EXPECT_EQ(windows, 39);
+  EXPECT_EQ(columns, 60);
+  EXPECT_EQ(soft, 1);
+  EXPECT_GT(generated, 20);
+  ASSERT_NE(placed, nullptr);
+  EXPECT_NEAR(placed->position().y_m(), 7.5, 0.01);
+  EXPECT_NEAR(placed->bounds().max().z_m(), 0.6, 0.01);
+  EXPECT_EQ(placed->storey_index(), 0);
+  {
+    Context c;
+    v1::ListObjectInstancesRequest list;
+    list.set_session_id("clutter");
+    list.add_categories("fire extinguisher");
+    v1::ListObjectInstancesResponse some;
+    ASSERT_TRUE(server.stub().ListObjectInstances(&c.context, list, &some).ok());
+    ASSERT_GE(some.instances_size(), 1);
+    for (const v1::ObjectInstance& o : some.instances()) EXPECT_EQ(o.category(), "fire extinguisher");
+  }
+  // An unknown category is named.
+  request.set_session_id("bad-category");
+  request.mutable_clutter()->add_categories("unicorn");
+  {
+    Context c;
+    v1::CreateSimSessionResponse response;
+    grpc::Status status = server.stub().CreateSimSession(&c.context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("unicorn"), std::string::npos) << status.error_message();
+  }
+  request.mutable_clutter()->clear_categories();
+  request.mutable_placements(0)->mutable_pose()->mutable_position()->set_x_m(std::nan(""));
+  {
+    Context c;
+    v1::CreateSimSessionResponse response;
+    grpc::Status status = server.stub().CreateSimSession(&c.context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("placements[0].pose"), std::string::npos) << status.error_message();
+  }
+}
+
 }  // namespace
 }  // namespace sitenav::sim

@@ -4,7 +4,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "sim/test_world_meshes.h"
+#include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
 namespace {

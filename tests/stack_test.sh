@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # The native stack end to end: `tools/stack up` brings all seven services to SERVING within 15 s,
-# `sitenav health` agrees, `tools/stack down` stops every one gracefully. Runs on ports offset by 3000
-# from the defaults and in its own run folder, so a stack a developer has running is left alone.
+# `sitenav health` agrees, `tools/stack down` stops every one gracefully. Runs on ports offset by 11000
+# from the defaults and in its own run folder, so a stack a developer has running is left alone. The
+# offset puts every port outside Linux's ephemeral range (32768-60999: gRPC 61050-61056, metrics
+# 20100-20106), so no client connection on the machine can hold one of them.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bin=${SITENAV_BIN_DIR:-$root/build/bin}
 run=$(mktemp -d)
-export SITENAV_BIN_DIR=$bin SITENAV_RUN_DIR=$run SITENAV_STACK_PORT_OFFSET=3000 SITENAV_STACK_WAIT_S=15
+export SITENAV_BIN_DIR=$bin SITENAV_RUN_DIR=$run SITENAV_STACK_PORT_OFFSET=11000 SITENAV_STACK_WAIT_S=15
 fail() { echo "stack_test: FAIL: $*" >&2; exit 1; }
 cleanup() { "$root/tools/stack" down >/dev/null 2>&1 || true; rm -rf "$run"; }
 trap cleanup EXIT
@@ -23,7 +25,7 @@ eval "$("$root/tools/stack" env)"
 out=$("$bin/sitenav" health) || fail "sitenav health: $out"
 echo "$out"
 [ "$(grep -c ' SERVING$' <<<"$out")" -eq 7 ] || fail "expected 7 SERVING lines"
-grep -q "127.0.0.1:53051" <<<"$out" || fail "sitenav health did not use the stack's addresses"
+grep -q "127.0.0.1:61051" <<<"$out" || fail "sitenav health did not use the stack's addresses"
 
 "$root/tools/stack" logs bim | grep -q '"message":"ready"' || fail "no ready line in the bim log"
 

@@ -1,2 +1,3 @@
+include(vlm.cmake)
 # sitenav-vlm: the VLM proxy service.
 sitenav_executable(sitenav-vlm SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto)

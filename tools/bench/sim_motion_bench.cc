@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "sim/motion.h"
-#include "sim/render_test_scenes.h"
+#include "sim/testing/scenes.h"
 
 namespace {
 
@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--actions=", 10) == 0) actions = std::atoi(argv[i] + 10);
   }
-  auto building = sitenav::sim::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
+  auto building = sitenav::sim::testing::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
   if (!building.ok()) return std::fprintf(stderr, "%s\n", building.status().ToString().c_str()), 1;
   sitenav::WorldMesh mesh = std::move(building->mesh);
   const size_t triangles = mesh.triangle_count();

@@ -7,14 +7,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
 #include <functional>
-#include <sstream>
 #include <vector>
 
-#include "services/bim_ingest/step_reader.h"
-#include "services/bim_ingest/world_mesh.h"
 #include "sim/navmesh.h"
+#include "sim/testing/scenes.h"
 
 namespace {
 
@@ -43,14 +40,9 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--runs=", 7) == 0) runs = std::max(1, std::atoi(argv[i] + 7));
   }
-  std::ifstream in(SITENAV_SAMPLE_BUILDING, std::ios::binary);
-  std::stringstream bytes;
-  bytes << in.rdbuf();
-  auto step = sitenav::bim::StepFile::Parse(bytes.str());
-  if (!step.ok()) return std::fprintf(stderr, "%s\n", step.status().ToString().c_str()), 1;
-  auto model = sitenav::bim::ReadBuildingModel(*step);
-  if (!model.ok()) return std::fprintf(stderr, "%s\n", model.status().ToString().c_str()), 1;
-  const sitenav::WorldMesh mesh = sitenav::bim::BuildWorldMesh(*model, sitenav::bim::BuildSceneGraph(*model));
+  auto building = sitenav::sim::testing::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
+  if (!building.ok()) return std::fprintf(stderr, "%s\n", building.status().ToString().c_str()), 1;
+  const sitenav::WorldMesh& mesh = building->mesh;
   std::printf("sample building: %zu triangles, quadruped (radius 0.28 m, height 0.55 m, climb 0.2 m)\n",
               mesh.triangle_count());
 

@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "sim/render_test_scenes.h"
 #include "sim/renderer.h"
+#include "sim/testing/scenes.h"
 
 namespace {
 
@@ -62,18 +62,18 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  auto world = sitenav::sim::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
+  auto world = sitenav::sim::testing::LoadBuildingWorld(SITENAV_SAMPLE_BUILDING);
   if (!world.ok()) {
     std::fprintf(stderr, "sim_render_bench: %s\n", std::string(world.status().message()).c_str());
     return 1;
   }
-  const std::vector<Eigen::Isometry3d> poses = sitenav::sim::CorridorViews(*world, 5, 1.0);
+  const std::vector<Eigen::Isometry3d> poses = sitenav::sim::testing::CorridorViews(*world, 5, 1.0);
   if (poses.empty()) {
     std::fprintf(stderr, "sim_render_bench: the sample building has no hallway\n");
     return 1;
   }
   WorldMesh cluttered = world->mesh;
-  sitenav::sim::AddClutterBoxes(*world, kClutterBoxes, /*seed=*/1, kClutterClass, &cluttered);
+  sitenav::sim::testing::AddClutterBoxes(*world, kClutterBoxes, /*seed=*/1, kClutterClass, &cluttered);
 
   struct Size {
     int w, h;
@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
             camera.world_from_camera = poses[p];
             renderer.Render(camera, &out);
             const std::string stem = std::string(mesh == &cluttered ? "clutter" : "building") + "_pose" + std::to_string(p);
-            if (absl::Status s = sitenav::sim::WriteRenderPngs(out, png_dir, stem); !s.ok()) {
+            if (absl::Status s = sitenav::sim::testing::WriteRenderPngs(out, png_dir, stem); !s.ok()) {
               std::fprintf(stderr, "sim_render_bench: %s\n", std::string(s.message()).c_str());
               return 1;
             }

@@ -1,4 +1,4 @@
-#include "sim/render_test_scenes.h"
+#include "sim/testing/scenes.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,7 +12,19 @@
 #include "services/bim_ingest/step_reader.h"
 #include "services/bim_ingest/world_mesh.h"
 
-namespace sitenav::sim {
+namespace sitenav::sim::testing {
+
+WorldMesh EmptyMesh() {
+  WorldMesh mesh;
+  mesh.classes = {{kFloor, "floor", 0}, {kWall, "wall", 'W'}, {kStair, "stair", 0}};
+  return mesh;
+}
+
+WorldMesh FloorMesh() {
+  WorldMesh mesh = EmptyMesh();
+  AddBlock(&mesh, {-10, -10, -0.2f}, {10, 10, 0}, kFloor);
+  return mesh;
+}
 
 absl::StatusOr<BuildingWorld> LoadBuildingWorld(const std::string& ifc_path) {
   SITENAV_ASSIGN_OR_RETURN(std::string bytes, ReadFile(ifc_path));
@@ -50,6 +62,12 @@ void AppendBox(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, uint16_t cl
   }
 }
 
+uint32_t AddBlock(WorldMesh* mesh, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi, uint16_t class_id) {
+  const auto instance = static_cast<uint32_t>(mesh->instances.size() + 1);
+  AppendBox(lo, hi, class_id, instance, mesh);
+  return instance;
+}
+
 void AddClutterBoxes(const BuildingWorld& world, int boxes, uint32_t seed, uint16_t class_id, WorldMesh* mesh) {
   std::vector<const bim::Space*> spaces;
   for (const bim::Space& space : world.model.spaces) {
@@ -66,7 +84,7 @@ void AddClutterBoxes(const BuildingWorld& world, int boxes, uint32_t seed, uint1
     if (!space.solid.footprint.Contains(p)) continue;
     const Eigen::Vector3f size(0.1 + 0.5 * unit(rng), 0.1 + 0.5 * unit(rng), 0.1 + 0.5 * unit(rng));
     const Eigen::Vector3f lo(p.x(), p.y(), space.solid.z_min_m);
-    AppendBox(lo, lo + size, class_id, static_cast<uint32_t>(mesh->instances.size() + 1), mesh);
+    AddBlock(mesh, lo, lo + size, class_id);
     ++placed;
   }
 }
@@ -149,4 +167,4 @@ absl::Status WriteRenderPngs(const RenderTargets& targets, const std::string& di
   return absl::OkStatus();
 }
 
-}  // namespace sitenav::sim
+}  // namespace sitenav::sim::testing

@@ -1,0 +1,21 @@
+# The VLM proxy's libraries (issue 5): reply parsing and the OpenAI-compatible transport.
+
+# Tolerant extraction of the JSON object in a model's reply, and strict schema validation.
+sitenav_library(sitenav_vlm_json SOURCES json_extract.cc
+                DEPS absl::status absl::statusor nlohmann_json::nlohmann_json PRIVATE_DEPS absl::strings)
+
+# The `openai` backend: chat completions over libcurl with retries, breaker and concurrency limit.
+sitenav_library(sitenav_vlm_openai SOURCES openai_client.cc
+                DEPS absl::status absl::statusor absl::time
+                PRIVATE_DEPS sitenav_common CURL::libcurl nlohmann_json::nlohmann_json absl::strings)
+
+if(SITENAV_BUILD_TESTS)
+  # A scripted OpenAI-compatible server on loopback (HTTP/1.1, optional TLS), for tests and the bench.
+  sitenav_library(sitenav_fake_openai_server SOURCES ${PROJECT_SOURCE_DIR}/tests/support/fake_openai_server.cc
+                  DEPS absl::status absl::statusor absl::time nlohmann_json::nlohmann_json
+                  PRIVATE_DEPS absl::strings OpenSSL::SSL Threads::Threads)
+
+  sitenav_test(vlm_json_extract_test SOURCES json_extract_test.cc DEPS sitenav_vlm_json)
+  sitenav_test(vlm_openai_client_test SOURCES openai_client_test.cc
+               DEPS sitenav_vlm_openai sitenav_fake_openai_server sitenav_common absl::strings LABELS tls)
+endif()
