@@ -685,6 +685,38 @@ std::vector<PlacedObject> GenerateLayout(const World& world, const LayoutInput& 
   return out;
 }
 
+std::vector<FunctionalArea> AreasFromSpaces(const std::vector<SpaceArea>& spaces) {
+  // Lower-case words that name an area kind (English, German, Russian as the shared exports use).
+  static const std::vector<std::pair<AreaKind, std::vector<std::string>>> kWords = {
+      {AreaKind::kMepRoom, {"mep", "mechanical", "electrical", "technik", "hvac", "plant", "server", "техн"}},
+      {AreaKind::kRestroom, {"toilet", "restroom", "wc", "bath", "washroom", "sanit", "санузел", "туалет"}},
+      {AreaKind::kTemporaryOffice, {"office", "büro", "buero", "site office", "кабинет", "офис"}},
+      {AreaKind::kLaydownArea, {"storage", "store", "laydown", "lager", "depot", "garage", "склад"}},
+  };
+  std::vector<FunctionalArea> areas;
+  for (const SpaceArea& space : spaces) {
+    if (space.outline.size() < 3 || space.kind == 'S') continue;  // no clutter on stairs
+    FunctionalArea area;
+    area.name = space.code;
+    area.polygon = space.outline;
+    area.floor_z_m = space.floor_z_m;
+    area.kind = space.kind == 'H' ? AreaKind::kCorridor : AreaKind::kOther;
+    std::string text = space.name + " " + space.long_name;
+    for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));  // ASCII only
+    for (const auto& [kind, words] : kWords) {
+      if (area.kind != AreaKind::kOther) break;
+      for (const std::string& word : words) {
+        if (text.find(word) != std::string::npos) {
+          area.kind = kind;
+          break;
+        }
+      }
+    }
+    areas.push_back(std::move(area));
+  }
+  return areas;
+}
+
 std::vector<FunctionalArea> AreasFromMesh(const WorldMesh& mesh) {
   const uint16_t floor_class = mesh.ClassId("floor");
   std::vector<FunctionalArea> areas;

@@ -41,6 +41,7 @@
 #include "absl/status/statusor.h"
 #include "common/world_mesh.h"
 #include "sim/motion.h"
+#include "sim/spaces.h"
 #include "sim/world.h"
 
 namespace sitenav::sim {
@@ -172,6 +173,11 @@ std::vector<PlacedObject> GenerateLayout(const World& world, const LayoutInput& 
 // Functional areas of a mesh without names: one area (kind kOther) per upward-facing floor-class
 // triangle (every class when the mesh has no "floor"), named by its instance's code.
 std::vector<FunctionalArea> AreasFromMesh(const WorldMesh& mesh);
+
+// Functional areas of a building's spaces (seed 001's areas): hallways are corridors; names and long
+// names in several languages tell MEP rooms, restrooms, offices and storage (laydown) areas; the rest
+// is kOther.
+std::vector<FunctionalArea> AreasFromSpaces(const std::vector<SpaceArea>& spaces);
 
 // Doorways of a mesh: under each wall lintel (a downward-facing wall face 1.8-2.6 m above the floor
 // right below it, which window heads are not: their sill is in between) a disc of `radius_m`.

@@ -168,7 +168,9 @@ absl::StatusOr<std::unique_ptr<SimSession>> SimSession::Create(SessionConfig con
   SITENAV_ASSIGN_OR_RETURN(content.objects, PlaceObjects(*world, config.placements, first_id));
   if (config.clutter.enabled) {
     LayoutInput input;
-    input.areas = config.clutter_areas.empty() ? AreasFromMesh(mesh) : config.clutter_areas;
+    input.areas = !config.clutter_areas.empty()       ? config.clutter_areas
+                  : !config.world->spaces.empty() ? AreasFromSpaces(config.world->spaces)
+                                                  : AreasFromMesh(mesh);
     input.keep_clear = config.keep_clear.empty() ? DoorwaysFromMesh(*world) : config.keep_clear;
     input.existing = content.objects;
     std::vector<PlacedObject> generated =
@@ -261,6 +263,8 @@ void SimSession::UpdateDerived() {
   if (ground && ground->instance_id > 0 && ground->instance_id <= world_->mesh().instances.size()) {
     state_.storey = world_->mesh().instances[ground->instance_id - 1].storey;
   }
+  const SpaceArea* space = SpaceAt(config_.world->spaces, p);
+  state_.space_code = space != nullptr ? space->code : "";
 }
 
 absl::StatusOr<SessionState> SimSession::Place(const PlaceRequest& request) {

@@ -72,7 +72,7 @@ struct SessionConfig {
   // Threads of each render.
   int render_threads = 1;
   // Construction-site content (sim/clutter.h). Generated clutter goes into clutter_areas (empty: the
-  // floor of the mesh, AreasFromMesh) and keeps off keep_clear (empty: the doorways of the mesh,
+  // building's spaces, AreasFromSpaces, else the floor of the mesh, AreasFromMesh) and keeps off keep_clear (empty: the doorways of the mesh,
   // DoorwaysFromMesh); a BIM building's spaces and doors may be passed here instead.
   ClutterConfig clutter;
   std::vector<FunctionalArea> clutter_areas;
@@ -87,6 +87,7 @@ struct SessionState {
   bool placed = false;
   bool stopped = false;    // STOP executed; motion refused until the next placement
   int storey = -1;         // storey of the ground under the robot (from the mesh instance), -1 unknown
+  std::string space_code;  // the building space the robot is in (SpaceAt); empty when unknown or outside
   uint32_t object_interactions = 0;  // successful OPENs since the last reset
 };
 

@@ -3,11 +3,13 @@
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <map>
 #include <thread>
 
 #include "common/file.h"
 #include "gtest/gtest.h"
 #include "services/bim_ingest/ingest.h"
+#include "sim/clutter.h"
 #include "sim/testing/scenes.h"
 
 namespace sitenav::sim {
@@ -23,6 +25,7 @@ std::shared_ptr<const LoadedWorld> SampleWorld() {
     loaded->world_id = building->world_mesh.sha256_hex();
     loaded->building_id = building->building.building_id();
     loaded->mesh = *DecodeGlb(building->world_glb);
+    loaded->spaces = SpacesFromBuilding(building->building);
     return std::shared_ptr<const LoadedWorld>(loaded);
   }();
   return world;
@@ -185,6 +188,39 @@ TEST(SimSessionTest, RegistryIsBoundedAndSessionsRunInParallel) {
   EXPECT_FALSE(IsSessionId("a/b"));
   EXPECT_FALSE(IsSessionId(std::string(129, 'a')));
   EXPECT_TRUE(IsSessionId("episode-12_b.3"));
+}
+
+TEST(SimSessionTest, TheStateNamesTheSpaceTheRobotIsIn) {
+  auto session = MustCreate("spaces");
+  ASSERT_TRUE(session);
+  auto corridor = session->Place(Corridor());
+  ASSERT_TRUE(corridor.ok()) << corridor.status();
+  ASSERT_FALSE(corridor->space_code.empty());
+  EXPECT_EQ(corridor->space_code[0], 'H') << corridor->space_code;
+  EXPECT_EQ(corridor->space_code[1], '1') << "a ground-floor code";
+  PlaceRequest classroom;  // the ground-floor classroom spans x 0..12, y 0..6
+  classroom.pose = Pose{{6.0, 3.0, 0.0}, 0.0};
+  auto room = session->Place(classroom);
+  ASSERT_TRUE(room.ok()) << room.status();
+  ASSERT_FALSE(room->space_code.empty());
+  EXPECT_EQ(room->space_code[0], 'R');
+  EXPECT_NE(room->space_code, corridor->space_code);
+}
+
+TEST(ClutterAreasTest, TheBuildingsSpacesGiveTheSeedsFunctionalAreas) {
+  const std::vector<FunctionalArea> areas = AreasFromSpaces(SampleWorld()->spaces);
+  std::map<std::string, AreaKind> kind_of;
+  for (const SpaceArea& space : SampleWorld()->spaces) {
+    for (const FunctionalArea& area : areas) {
+      if (area.name == space.code) kind_of[space.long_name] = area.kind;
+    }
+  }
+  EXPECT_EQ(kind_of.at("Corridor West"), AreaKind::kCorridor);
+  EXPECT_EQ(kind_of.at("Toilets"), AreaKind::kRestroom);
+  EXPECT_EQ(kind_of.at("MEP Room"), AreaKind::kMepRoom);
+  EXPECT_EQ(kind_of.at("B\xC3\xBC" "ro"), AreaKind::kTemporaryOffice);
+  EXPECT_EQ(kind_of.at("Classroom"), AreaKind::kOther);
+  EXPECT_EQ(kind_of.count("Stair West"), 0u) << "no clutter on stairs";
 }
 
 TEST(VisibleInstancesTest, CountsPixelsBoxesAndNearestDepth) {

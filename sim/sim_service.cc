@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <set>
 #include <map>
 
 #include "absl/flags/flag.h"
@@ -75,6 +76,7 @@ v1::RobotState StateProto(const SessionState& s, const RobotProfile& profile) {
   const double battery_j = profile.energy.battery_capacity_wh * 3600.0;
   if (battery_j > 0) energy->set_battery_used_fraction(std::min(1.0, s.robot.energy_j() / battery_j));
   out.set_storey_index(s.storey);
+  out.set_space_code(s.space_code);
   out.set_stopped(s.stopped);
   out.set_object_interactions(s.object_interactions);
   return out;
@@ -640,10 +642,22 @@ grpc::Status SimServiceImpl::SampleNavigablePoints(grpc::ServerContext*, const v
     if (request->count() == 0 || request->count() > 100000) {
       return absl::InvalidArgumentError(absl::StrCat("count: ", request->count(), " is outside [1, 100000]"));
     }
-    if (request->space_codes_size() > 0) {
-      return absl::UnimplementedError("space_codes: sampling by space is not available yet");
-    }
     SampleFilter filter;
+    if (request->space_codes_size() > 0) {
+      const std::vector<SpaceArea>& spaces = session->config().world->spaces;
+      std::set<std::string> codes;
+      for (const std::string& code : request->space_codes()) {
+        const bool known = std::any_of(spaces.begin(), spaces.end(), [&](const SpaceArea& a) { return a.code == code; });
+        if (!known) {
+          return absl::InvalidArgumentError(absl::StrCat("space_codes: the world has no space '", code.substr(0, 40), "'"));
+        }
+        codes.insert(code);
+      }
+      filter.accept = [&spaces, codes](const Eigen::Vector3d& p) {
+        const SpaceArea* space = SpaceAt(spaces, p);
+        return space != nullptr && codes.count(space->code) > 0;
+      };
+    }
     if (request->has_island_id()) filter.island = request->island_id();
     if (request->has_storey_index()) {
       // A storey's walkable surfaces lie between its floor and the next one's.
@@ -674,9 +688,16 @@ grpc::Status SimServiceImpl::ListObjectInstances(grpc::ServerContext*, const v1:
                                                  v1::ListObjectInstancesResponse* response) {
   auto run = [&]() -> absl::Status {
     SITENAV_ASSIGN_OR_RETURN(std::shared_ptr<SimSession> session, sessions_->Get(request->session_id()));
-    if (!request->space_code().empty()) {
-      return absl::UnimplementedError("space_code: the simulator does not know the world's spaces yet");
+    const std::vector<SpaceArea>& spaces = session->config().world->spaces;
+    if (!request->space_code().empty() &&
+        std::none_of(spaces.begin(), spaces.end(), [&](const SpaceArea& a) { return a.code == request->space_code(); })) {
+      return absl::InvalidArgumentError(absl::StrCat("space_code: the world has no space '", request->space_code().substr(0, 40), "'"));
     }
+    // The space an instance is in: where its centre stands, checked just above the bottom of its bounds.
+    auto space_of = [&spaces](const Eigen::AlignedBox3d& box) {
+      const SpaceArea* space = SpaceAt(spaces, {box.center().x(), box.center().y(), box.min().z() + 0.05});
+      return space != nullptr ? space->code : std::string();
+    };
     auto wanted = [&](const std::string& category) {
       return request->categories().empty() ||
              std::find(request->categories().begin(), request->categories().end(), category) != request->categories().end();
@@ -699,7 +720,10 @@ grpc::Status SimServiceImpl::ListObjectInstances(grpc::ServerContext*, const v1:
       const MeshInstance& m = mesh.instances[i];
       auto element = elements.find(static_cast<uint16_t>(m.class_id));
       if (element == elements.end() || bounds[i].isEmpty()) continue;
+      const std::string space = space_of(bounds[i]);
+      if (!request->space_code().empty() && space != request->space_code()) continue;
       v1::ObjectInstance* out = response->add_instances();
+      out->set_space_code(space);
       out->set_instance_id(static_cast<uint32_t>(i + 1));
       out->set_class_id(m.class_id);
       out->set_category(element->second == v1::ELEMENT_CATEGORY_WINDOW ? "window" : "column");
@@ -718,7 +742,10 @@ grpc::Status SimServiceImpl::ListObjectInstances(grpc::ServerContext*, const v1:
       const PlacedObject& o = session->objects()[i];
       if (!wanted(o.category)) continue;
       const Eigen::AlignedBox3d box = BoxBounds(o.boxes);  // as placed (closed)
+      const std::string space = space_of(box);
+      if (!request->space_code().empty() && space != request->space_code()) continue;
       v1::ObjectInstance* out = response->add_instances();
+      out->set_space_code(space);
       out->set_instance_id(o.instance_id);
       out->set_class_id(o.class_id);
       out->set_category(o.category);

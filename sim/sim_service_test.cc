@@ -326,6 +326,18 @@ TEST(SimServiceTest, BadRequestsGetTheContractsCodes) {
               grpc::StatusCode::INVALID_ARGUMENT);
   }
   {
+    // An uploaded GLB names no spaces: a space filter is a bad argument, not an empty answer.
+    Context c;
+    v1::SampleNavigablePointsRequest request;
+    request.set_session_id("a");
+    request.set_count(3);
+    request.add_space_codes("R101");
+    v1::SampleNavigablePointsResponse response;
+    status = server.stub().SampleNavigablePoints(&c.context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("R101"), std::string::npos) << status.error_message();
+  }
+  {
     // An upload that is not a GLB.
     Context c;
     v1::UploadWorldResponse response;

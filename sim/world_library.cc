@@ -68,18 +68,9 @@ absl::StatusOr<std::string> BimWorldFetcher::FetchBuildingMesh(const std::string
   return glb;
 }
 
-absl::StatusOr<std::vector<SpaceArea>> BimWorldFetcher::FetchBuildingSpaces(const std::string& building_id) {
-  auto stub = v1::BimService::NewStub(channel_);
-  grpc::ClientContext context;
-  SetDeadline(context, timeout_);
-  v1::GetBuildingRequest request;
-  request.set_building_id(building_id);
-  request.set_view(v1::RESOURCE_VIEW_FULL);
-  v1::GetBuildingResponse response;
-  SITENAV_RETURN_IF_ERROR(
-      Annotate(FromGrpcStatus(stub->GetBuilding(&context, request, &response)), absl::StrCat("bim GetBuilding ", building_id)));
+std::vector<SpaceArea> SpacesFromBuilding(const v1::Building& building) {
   std::vector<SpaceArea> spaces;
-  for (const v1::Space& s : response.building().spaces()) {
+  for (const v1::Space& s : building.spaces()) {
     SpaceArea space;
     space.code = s.place().code();
     space.kind = space.code.empty() ? 'R' : space.code[0];
@@ -93,6 +84,19 @@ absl::StatusOr<std::vector<SpaceArea>> BimWorldFetcher::FetchBuildingSpaces(cons
     spaces.push_back(std::move(space));
   }
   return spaces;
+}
+
+absl::StatusOr<std::vector<SpaceArea>> BimWorldFetcher::FetchBuildingSpaces(const std::string& building_id) {
+  auto stub = v1::BimService::NewStub(channel_);
+  grpc::ClientContext context;
+  SetDeadline(context, timeout_);
+  v1::GetBuildingRequest request;
+  request.set_building_id(building_id);
+  request.set_view(v1::RESOURCE_VIEW_FULL);
+  v1::GetBuildingResponse response;
+  SITENAV_RETURN_IF_ERROR(
+      Annotate(FromGrpcStatus(stub->GetBuilding(&context, request, &response)), absl::StrCat("bim GetBuilding ", building_id)));
+  return SpacesFromBuilding(response.building());
 }
 
 WorldLibrary::WorldLibrary(fs::path data_dir, std::unique_ptr<WorldFetcher> fetcher)

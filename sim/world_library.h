@@ -22,6 +22,7 @@
 #include "absl/time/time.h"
 #include "common/world_mesh.h"
 #include "sim/spaces.h"
+#include "sitenav/v1/bim.pb.h"
 #include "sitenav/v1/sim.pb.h"
 
 namespace grpc {
@@ -36,6 +37,9 @@ struct LoadedWorld {
   WorldMesh mesh;           // world frame, Z up, metres
   std::vector<SpaceArea> spaces;  // the building's spaces; empty for uploaded GLBs
 };
+
+// The spaces of a building as the BIM service describes it (view FULL).
+std::vector<SpaceArea> SpacesFromBuilding(const v1::Building& building);
 
 // Where building world meshes come from (the BIM service; an interface so tests can count fetches).
 class WorldFetcher {
