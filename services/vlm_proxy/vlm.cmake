@@ -19,3 +19,20 @@ if(SITENAV_BUILD_TESTS)
   sitenav_test(vlm_openai_client_test SOURCES openai_client_test.cc
                DEPS sitenav_vlm_openai sitenav_fake_openai_server sitenav_common absl::strings LABELS tls)
 endif()
+
+# Versioned prompt templates (prompts/<id>.v<N>.txt + schema) and their renderer.
+sitenav_library(sitenav_vlm_prompts SOURCES prompts.cc
+                DEPS absl::status absl::statusor nlohmann_json::nlohmann_json
+                PRIVATE_DEPS sitenav_vlm_json sitenav_common sitenav_sha256 absl::strings)
+target_compile_definitions(sitenav_vlm_prompts PRIVATE SITENAV_VLM_PROMPT_DIR="${CMAKE_CURRENT_SOURCE_DIR}/prompts")
+
+# The typed tasks: prompt -> chat completion -> extracted, validated answer, repair re-ask, fallback.
+sitenav_library(sitenav_vlm_tasks SOURCES tasks.cc
+                DEPS sitenav_vlm_prompts sitenav_vlm_openai absl::status absl::statusor absl::time
+                PRIVATE_DEPS sitenav_vlm_json sitenav_common sitenav_sha256 absl::strings nlohmann_json::nlohmann_json)
+
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(vlm_prompts_test SOURCES prompts_test.cc DEPS sitenav_vlm_prompts sitenav_common)
+  sitenav_test(vlm_tasks_test SOURCES tasks_test.cc
+               DEPS sitenav_vlm_tasks sitenav_fake_openai_server sitenav_common absl::strings)
+endif()
