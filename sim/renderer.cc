@@ -228,6 +228,26 @@ inline void Blend4(float zr, int x, const RasterTriangle& r, uint32_t id, float*
   std::memcpy(idrow + x, &new_id, sizeof(new_id));
 }
 
+// As Blend4, for the pixels whose lane of `edges` (the OR of the three edge functions) is not negative.
+inline void Blend4Masked(float zr, int x, const RasterTriangle& r, uint32_t id, Int4 edges, float* zrow,
+                         uint32_t* idrow) {
+  const float dx = static_cast<float>(x - r.x0);
+  const Float4 iz = zr + r.inv_z_dx * (Float4{dx, dx + 1, dx + 2, dx + 3});
+  Float4 old_iz;
+  Int4 old_id;
+  std::memcpy(&old_iz, zrow + x, sizeof(old_iz));
+  std::memcpy(&old_id, idrow + x, sizeof(old_id));
+  const Int4 nearer = (iz > old_iz) & (edges >= 0);
+  const Float4 new_iz = reinterpret_cast<Float4>((reinterpret_cast<Int4>(iz) & nearer) |
+                                                 (reinterpret_cast<Int4>(old_iz) & ~nearer));
+  const Int4 new_id = (static_cast<int32_t>(id) & nearer) | (old_id & ~nearer);
+  std::memcpy(zrow + x, &new_iz, sizeof(new_iz));
+  std::memcpy(idrow + x, &new_id, sizeof(new_id));
+}
+
+// Lane offsets 0..3 of four pixels in a row.
+constexpr Int4 kLane = {0, 1, 2, 3};
+
 // A camera-space vertex.
 using V3 = Eigen::Vector3f;
 
@@ -243,14 +263,15 @@ struct Frame {
 };
 
 // What the shading pass needs of a triangle in this frame (16 bytes): the base colour x the Lambert term
-// for the side the camera sees, in 1/256, with red and blue 32 bits apart so that one 64-bit multiply
-// applies the texture gain to both.
+// for the side the camera sees, in 1/256 (below 2^16 a channel). The shading pass reads it as four
+// 32-bit words: red, blue, instance id, class id | green << 16 (little-endian).
 struct Shade {
   uint64_t red_blue;  // red | blue << 32
   uint32_t instance_id;
   uint16_t class_id;
   uint16_t green;
 };
+static_assert(sizeof(Shade) == 16 && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "ShadeTile reads Shade as 4 words");
 
 // Output of one chunk of triangles: its raster triangles and, per tile, which of them touch it, in
 // triangle order.
@@ -588,6 +609,21 @@ void CpuRasterizer::Impl::DrawTile(const Frame& frame, int tile, int thread, con
           float& far = block_far[by * kBlocksX + bx];
           if (nearest(px0, py0, bw, bh) * (1.0f + 1e-6f) <= far) continue;  // hidden
           const bool covers = e0 + lo_off[0] >= 0 && e1 + lo_off[1] >= 0 && e2 + lo_off[2] >= 0;
+          // A block the triangle partly covers: E >= 0 exactly when floor(E / kSubOne) >= 0, and a and b
+          // are multiples of kSubOne, so floor(E / kSubOne) = (e >> kSubBits) + (a >> kSubBits) dx + ...
+          // exactly. An edge the block lies wholly inside is left out (0, never negative); over a block
+          // that an edge crosses, |floor(E / kSubOne)| <= 2 (kBlock - 1) (|dx| + |dy|) < 2^26 inside the
+          // guard band: 32 bits.
+          int32_t pe_row[3] = {}, pe_a[3] = {}, pe_b[3] = {};
+          if (!covers) {
+            const int64_t e_block[3] = {e0, e1, e2};
+            for (int k = 0; k < 3; ++k) {
+              const bool inside = e_block[k] + lo_off[k] >= 0;
+              pe_row[k] = inside ? 0 : static_cast<int32_t>(e_block[k] >> kSubBits);
+              pe_a[k] = inside ? 0 : static_cast<int32_t>(r.a[k] >> kSubBits);
+              pe_b[k] = inside ? 0 : static_cast<int32_t>(r.b[k] >> kSubBits);
+            }
+          }
           for (int y = py0; y < py0 + bh; ++y) {
             float* zrow = zbuf + (y - ty0) * kTileW - tx0;
             uint32_t* idrow = idbuf + (y - ty0) * kTileW - tx0;
@@ -599,20 +635,14 @@ void CpuRasterizer::Impl::DrawTile(const Frame& frame, int tile, int thread, con
               static_assert(kBlock % 4 == 0 && kTileW % kBlock == 0, "blocks are whole vectors in the tile");
               for (int x = px0; x < px0 + kBlock; x += 4) Blend4(zr, x, r, id, zrow, idrow);
             } else {
-              const int64_t dy = y - py0;
-              int64_t f0 = e0 + r.b[0] * dy, f1 = e1 + r.b[1] * dy, f2 = e2 + r.b[2] * dy;
-              for (int x = px0; x < px0 + bw; ++x) {
-                if ((f0 | f1 | f2) >= 0) {
-                  const float iz = zr + r.inv_z_dx * (x - r.x0);
-                  if (iz > zrow[x]) {
-                    zrow[x] = iz;
-                    idrow[x] = id;
-                  }
-                }
-                f0 += r.a[0];
-                f1 += r.a[1];
-                f2 += r.a[2];
-              }
+              // Four pixels at a time, edges in 32 bits (above); lanes past the image edge
+              // are written but never copied out, as above.
+              const Int4 f0 = pe_row[0] + pe_a[0] * kLane, f1 = pe_row[1] + pe_a[1] * kLane,
+                         f2 = pe_row[2] + pe_a[2] * kLane;
+              Blend4Masked(zr, px0, r, id, f0 | f1 | f2, zrow, idrow);
+              Blend4Masked(zr, px0 + 4, r, id, (f0 + pe_a[0] * 4) | (f1 + pe_a[1] * 4) | (f2 + pe_a[2] * 4),
+                           zrow, idrow);
+              for (int k = 0; k < 3; ++k) pe_row[k] += pe_b[k];
             }
           }
           if (covers) {
@@ -653,7 +683,6 @@ void CpuRasterizer::Impl::ShadeTile(const Frame& frame, const PinholeCamera& cam
   const float ox = origin.x(), oy = origin.y(), oz = origin.z();
   const float dxx = ray_dx.x(), dxy = ray_dx.y(), dxz = ray_dx.z();
   constexpr uint32_t kMask = kNoiseSize - 1;
-  constexpr uint64_t kHalf = (uint64_t{1} << 15) | (uint64_t{1} << 47);  // rounding of both products
   // One tile row at a time into these (in L1, whole groups of four pixels), then streamed out.
   alignas(16) uint8_t rgb[3 * kTileW + 4];
   alignas(16) float depth[kTileW];
@@ -685,19 +714,35 @@ void CpuRasterizer::Impl::ShadeTile(const Frame& frame, const PinholeCamera& cam
       const Int4 v = __builtin_convertvector(oy + z * (ry + dxy * xs), Int4) & kMask;
       const Int4 w = __builtin_convertvector(oz + z * (rz + dxz * xs), Int4) & kMask;
       // Noise texel index per texture axis (the plane across it); axis 3 reads the zero gain at the end.
-      const Int4 texel[4] = {v | w * kNoiseSize, u | w * kNoiseSize, u | v * kNoiseSize,
-                             Int4{} + kNoiseSize * kNoiseSize};
+      const Int4 texel_of[4] = {v | w * kNoiseSize, u | w * kNoiseSize, u | v * kNoiseSize,
+                                Int4{} + kNoiseSize * kNoiseSize};
+      // Each pixel's Shade as four 32-bit words (red, blue, instance id, class id | green << 16),
+      // transposed into one vector per word.
+      Int4 rows[4];
+      for (int k = 0; k < 4; ++k) std::memcpy(&rows[k], &shades[idrow[x0 + k]], sizeof(Int4));
+      const Int4 t0 = __builtin_shufflevector(rows[0], rows[1], 0, 4, 1, 5);  // red0 red1 blue0 blue1
+      const Int4 t1 = __builtin_shufflevector(rows[2], rows[3], 0, 4, 1, 5);
+      const Int4 t2 = __builtin_shufflevector(rows[0], rows[1], 2, 6, 3, 7);  // inst0 inst1 cg0 cg1
+      const Int4 t3 = __builtin_shufflevector(rows[2], rows[3], 2, 6, 3, 7);
+      const Int4 red = __builtin_shufflevector(t0, t1, 0, 1, 4, 5);
+      const Int4 blue = __builtin_shufflevector(t0, t1, 2, 3, 6, 7);
+      const Int4 instance = __builtin_shufflevector(t2, t3, 0, 1, 4, 5);
+      const Int4 class_green = __builtin_shufflevector(t2, t3, 2, 3, 6, 7);
+      const Int4 axis = {axes[idrow[x0]], axes[idrow[x0 + 1]], axes[idrow[x0 + 2]], axes[idrow[x0 + 3]]};
+      const Int4 texel = (texel_of[0] & (axis == 0)) | (texel_of[1] & (axis == 1)) | (texel_of[2] & (axis == 2)) |
+                         (texel_of[3] & (axis == 3));
+      const Int4 gain = 256 + Int4{noise_gain[texel[0]], noise_gain[texel[1]], noise_gain[texel[2]],
+                                   noise_gain[texel[3]]};
+      // Channel x gain < 2^25 (see kMaxChannel): exact in 32 bits, rounded to a byte.
+      const Int4 r8 = (red * gain + (1 << 15)) >> 16;
+      const Int4 g8 = (((class_green >> 16) & 0xffff) * gain + (1 << 15)) >> 16;
+      const Int4 b8 = (blue * gain + (1 << 15)) >> 16;
+      const Int4 rgb4 = r8 | g8 << 8 | b8 << 16;
+      std::memcpy(inst + x0, &instance, sizeof(instance));
       uint32_t packed[4];  // RGB in the low 3 bytes
       for (int k = 0; k < 4; ++k) {
-        const uint32_t id = idrow[x0 + k];
-        const Shade& shade = shades[id];
-        const uint32_t gain = 256 + noise_gain[texel[axes[id]][k]];
-        const uint64_t red_blue = shade.red_blue * gain + kHalf;  // < 256 each: see kMaxChannel
-        const uint32_t green = (shade.green * gain + (1u << 15)) >> 16;
-        packed[k] = static_cast<uint32_t>((red_blue >> 16) & 0xff) | green << 8 |
-                    static_cast<uint32_t>((red_blue >> 48) & 0xff) << 16;
-        cls[x0 + k] = shade.class_id;
-        inst[x0 + k] = shade.instance_id;
+        packed[k] = static_cast<uint32_t>(rgb4[k]);
+        cls[x0 + k] = static_cast<uint16_t>(class_green[k]);
       }
       const uint64_t first = packed[0] | uint64_t{packed[1]} << 24 | uint64_t{packed[2]} << 48;
       const uint32_t last = packed[2] >> 16 | packed[3] << 8;

@@ -4,7 +4,7 @@ target_compile_definitions(bim_ingest_bench PRIVATE SITENAV_IFC_DATA_DIR="${PROJ
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 
 # The simulator's CPU renderer (issue 4 targets: 640x480 at 200 fps, 1280x720 at 80 fps on one core).
-sitenav_executable(sim_render_bench SOURCES sim_render_bench.cc DEPS sitenav_sim_test_scenes)
+sitenav_executable(sim_render_bench SOURCES sim_render_bench.cc DEPS sitenav_sim_test_scenes sitenav_sim_clutter)
 target_compile_definitions(sim_render_bench PRIVATE
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 

@@ -3,8 +3,9 @@
 //   quadruped, front          the 1280x720 front camera alone
 //   quadruped, all            front and the 640x480 back camera
 //   objectnav_agent, all      its 640x480 RGB-D camera
-// over a seeded random walk along the ground-floor corridor (forward, or a turn; re-placed in the
-// corridor when stuck). Medians of --steps steps: wall clock and the calling thread's CPU time, with
+// on the building alone and with the clutter a session generates (clutter enabled, layout seed 1, default
+// density: issue 4's "sample building with clutter"), over a seeded random walk along the ground-floor
+// corridor (forward, or a turn; re-placed in the corridor when stuck). Medians of --steps steps: wall clock and the calling thread's CPU time, with
 // the physics and render shares. The renderer's own frames-per-second table is sim_render_bench's.
 //
 //   build/bin/sim_step_bench [--steps=N] [--render_threads=N]   (defaults 300, 1)
@@ -141,13 +142,17 @@ int main(int argc, char** argv) {
     const char* profile;
     const char* label;
     std::vector<std::string> cameras;  // empty: all
+    bool clutter;
   };
-  const Case cases[] = {{"quadruped", "front 1280x720", {"front"}},
-                        {"quadruped", "all: front + back 640x480", {}},
-                        {"objectnav_agent", "all: rgbd 640x480", {}}};
+  const Case cases[] = {{"quadruped", "front 1280x720", {"front"}, false},
+                        {"quadruped", "front 1280x720, clutter", {"front"}, true},
+                        {"quadruped", "all: front + back 640x480", {}, false},
+                        {"quadruped", "all, clutter", {}, true},
+                        {"objectnav_agent", "all: rgbd 640x480", {}, false},
+                        {"objectnav_agent", "all, clutter", {}, true}};
   sitenav::sim::NavmeshCache navmeshes;
-  std::printf("%-16s %-26s %9s %12s %9s %11s %10s %9s %9s\n", "profile", "cameras", "step ms", "step cpu ms",
-              "p90 ms", "physics ms", "render ms", "target ms", "x target");
+  std::printf("%-16s %-26s %9s %12s %9s %11s %10s %9s %9s %13s\n", "profile", "cameras", "step ms", "step cpu ms",
+              "p90 ms", "physics ms", "render ms", "target ms", "x target", "x target cpu");
   for (const Case& c : cases) {
     sitenav::sim::SessionConfig config;
     config.session_id = std::string("bench_") + c.profile;
@@ -155,6 +160,8 @@ int main(int argc, char** argv) {
     config.profile = *sitenav::sim::FindRobotProfile(c.profile);
     config.seed = 1;
     config.render_threads = render_threads;
+    config.clutter.enabled = c.clutter;
+    config.clutter.layout_seed = 1;
     auto session = sitenav::sim::SimSession::Create(std::move(config), &navmeshes);
     if (!session.ok()) {
       std::fprintf(stderr, "sim_step_bench: %s\n", std::string(session.status().message()).c_str());
@@ -163,12 +170,12 @@ int main(int argc, char** argv) {
     Walk walk;
     if (!RandomWalk(**session, c.cameras, steps, &walk)) return 1;
     const double median = Median(walk.step_ms);
-    std::printf("%-16s %-26s %9.2f %12.2f %9.2f %11.3f %10.2f %9.0f %9.2f\n", c.profile, c.label, median,
+    std::printf("%-16s %-26s %9.2f %12.2f %9.2f %11.3f %10.2f %9.0f %9.2f %13.2f\n", c.profile, c.label, median,
                 Median(walk.step_cpu_ms), Percentile90(walk.step_ms), Median(walk.physics_ms),
-                Median(walk.render_ms), kTargetMs, kTargetMs / median);
+                Median(walk.render_ms), kTargetMs, kTargetMs / median, kTargetMs / Median(walk.step_cpu_ms));
   }
   std::printf("%d steps of one action + one render per case (seeded random walk along the ground-floor corridor, "
               "re-placed when stuck); %d render thread(s); medians. x target = 10 ms / median step (>= 1 meets "
-              "it). step cpu ms is the calling thread's CPU time\n", steps, render_threads);
+              "it), x target cpu the same of the CPU time (the 1-core figure on a busy machine). step cpu ms is the calling thread's CPU time\n", steps, render_threads);
   return 0;
 }
