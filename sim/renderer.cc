@@ -212,23 +212,8 @@ struct RasterTriangle {
 };
 
 // Depth test of triangle `r` (plane 1/z = zr + inv_z_dx (x - x0) along the row) at pixels x .. x + 3 of
-// a tile row that it covers, branch-free: nearer pixels take its 1/z and id.
-inline void Blend4(float zr, int x, const RasterTriangle& r, uint32_t id, float* zrow, uint32_t* idrow) {
-  const float dx = static_cast<float>(x - r.x0);
-  const Float4 iz = zr + r.inv_z_dx * (Float4{dx, dx + 1, dx + 2, dx + 3});
-  Float4 old_iz;
-  Int4 old_id;
-  std::memcpy(&old_iz, zrow + x, sizeof(old_iz));
-  std::memcpy(&old_id, idrow + x, sizeof(old_id));
-  const Int4 nearer = iz > old_iz;
-  const Float4 new_iz = reinterpret_cast<Float4>((reinterpret_cast<Int4>(iz) & nearer) |
-                                                 (reinterpret_cast<Int4>(old_iz) & ~nearer));
-  const Int4 new_id = (static_cast<int32_t>(id) & nearer) | (old_id & ~nearer);
-  std::memcpy(zrow + x, &new_iz, sizeof(new_iz));
-  std::memcpy(idrow + x, &new_id, sizeof(new_id));
-}
-
-// As Blend4, for the pixels whose lane of `edges` (the OR of the three edge functions) is not negative.
+// a tile row, branch-free, for the pixels whose lane of `edges` (the OR of the three edge functions) is
+// not negative: nearer pixels take its 1/z and id.
 inline void Blend4Masked(float zr, int x, const RasterTriangle& r, uint32_t id, Int4 edges, float* zrow,
                          uint32_t* idrow) {
   const float dx = static_cast<float>(x - r.x0);
@@ -243,6 +228,11 @@ inline void Blend4Masked(float zr, int x, const RasterTriangle& r, uint32_t id, 
   const Int4 new_id = (static_cast<int32_t>(id) & nearer) | (old_id & ~nearer);
   std::memcpy(zrow + x, &new_iz, sizeof(new_iz));
   std::memcpy(idrow + x, &new_id, sizeof(new_id));
+}
+
+// Blend4Masked for pixels the triangle covers whole (the mask folds away).
+inline void Blend4(float zr, int x, const RasterTriangle& r, uint32_t id, float* zrow, uint32_t* idrow) {
+  Blend4Masked(zr, x, r, id, Int4{0, 0, 0, 0}, zrow, idrow);
 }
 
 // Lane offsets 0..3 of four pixels in a row.
