@@ -69,6 +69,9 @@ RUN groupadd --system --gid 10001 sitenav \
       --shell /usr/sbin/nologin sitenav \
  && install -d -o sitenav -g sitenav -m 750 /var/lib/sitenav
 COPY --from=builder /opt/sitenav/bin/ /usr/local/bin/
+# sitenav-vlm's prompt templates (read at start-up; --prompt_dir / SITENAV_PROMPT_DIR).
+COPY --from=builder /src/services/vlm_proxy/prompts/ /usr/local/share/sitenav/vlm_prompts/
+ENV SITENAV_PROMPT_DIR=/usr/local/share/sitenav/vlm_prompts
 USER sitenav
 WORKDIR /var/lib/sitenav
 VOLUME ["/var/lib/sitenav"]

@@ -1,10 +1,10 @@
 // sitenav-vlm: the VLM proxy service binary.
-#include "services/vlm_proxy/vlm_service.h"
 #include "common/service_runtime.h"
+#include "services/vlm_proxy/vlm_service.h"
 
 int main(int argc, char** argv) {
   sitenav::ServiceRuntime runtime("vlm", argc, argv);
-  sitenav::vlm::VlmServiceImpl service;
+  sitenav::vlm::VlmServiceImpl service(sitenav::vlm::VlmServiceOptions::FromFlags());
   runtime.AddService(&service);
-  return runtime.Run();
+  return runtime.Run([&service] { return service.Open(); });
 }
