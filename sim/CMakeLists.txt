@@ -10,7 +10,7 @@ sitenav_library(sitenav_sim_worlds SOURCES world_library.cc spaces.cc
                 DEPS sitenav_world_mesh sitenav_proto absl::status absl::statusor absl::time Eigen3::Eigen
                 PRIVATE_DEPS sitenav_common sitenav_sha256 sitenav_geometry_proto gRPC::grpc++)
 if(SITENAV_BUILD_TESTS)
-  sitenav_test(sim_world_library_test SOURCES world_library_test.cc DEPS sitenav_sim_worlds sitenav_bim_service
+  sitenav_test(sim_world_library_test SOURCES world_library_test.cc DEPS sitenav_sim_worlds sitenav_bim_service sitenav_test_support
                sitenav_common)
   target_compile_definitions(sim_world_library_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
@@ -49,7 +49,7 @@ sitenav_library(sitenav_sim_service SOURCES sim_service.cc
                              opencv_imgproc)
 sitenav_executable(sitenav-sim SOURCES main.cc DEPS sitenav_service_runtime sitenav_sim_service)
 if(SITENAV_BUILD_TESTS)
-  sitenav_test(sim_service_test SOURCES sim_service_test.cc DEPS sitenav_sim_service sitenav_bim_ingest sitenav_common
+  sitenav_test(sim_service_test SOURCES sim_service_test.cc DEPS sitenav_sim_service sitenav_bim_ingest sitenav_common sitenav_test_support
                sitenav_image_proto opencv_core TIMEOUT 300)
   target_compile_definitions(sim_service_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")

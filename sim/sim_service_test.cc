@@ -12,12 +12,11 @@
 #include "common/file.h"
 #include "common/image_proto.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/server.h"
-#include "grpcpp/server_builder.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "services/bim_ingest/ingest.h"
 #include "sim/world_library.h"
+#include "tests/support/in_process_server.h"
 
 namespace sitenav::sim {
 namespace {
@@ -32,24 +31,14 @@ class Server {
     fs::remove_all(options.data_dir);
     options.max_sessions = max_sessions;
     service_ = std::make_unique<SimServiceImpl>(options, nullptr);
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.SetMaxReceiveMessageSize(64 << 20);
-    builder.SetMaxSendMessageSize(64 << 20);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
-    ChannelOptions channel_options;
-    auto channel = NewChannel("127.0.0.1:" + std::to_string(port), channel_options);
-    EXPECT_TRUE(channel.ok());
-    stub_ = v1::SimService::NewStub(*channel);
+    server_ = std::make_unique<sitenav::testing::InProcessServer>(std::vector<grpc::Service*>{service_.get()});
+    stub_ = v1::SimService::NewStub(server_->channel());
   }
-  ~Server() { server_->Shutdown(); }
   v1::SimService::Stub& stub() { return *stub_; }
 
  private:
   std::unique_ptr<SimServiceImpl> service_;
-  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<sitenav::testing::InProcessServer> server_;
   std::unique_ptr<v1::SimService::Stub> stub_;
 };
 

@@ -6,10 +6,9 @@
 #include "common/client.h"
 #include "common/file.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/server.h"
-#include "grpcpp/server_builder.h"
 #include "gtest/gtest.h"
 #include "services/bim_ingest/bim_service.h"
+#include "tests/support/in_process_server.h"
 
 namespace sitenav::sim {
 namespace {
@@ -140,13 +139,8 @@ TEST(WorldLibraryTest, BuildingWorldsComeFromTheBimServiceOnce) {
   options.data_dir = bim_data;
   bim::BimServiceImpl bim(options, nullptr);
   ASSERT_TRUE(bim.Open().ok());
-  grpc::ServerBuilder builder;
-  int port = 0;
-  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-  builder.RegisterService(&bim);
-  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-  auto channel = NewChannel("127.0.0.1:" + std::to_string(port));
-  ASSERT_TRUE(channel.ok());
+  sitenav::testing::InProcessServer server({&bim});
+  auto channel = server.channel();
   std::string building_id;
   {
     grpc::ClientContext context;
@@ -154,10 +148,10 @@ TEST(WorldLibraryTest, BuildingWorldsComeFromTheBimServiceOnce) {
     v1::IngestIfcRequest request;
     request.set_path("sample.ifc");
     v1::IngestIfcResponse response;
-    ASSERT_TRUE(v1::BimService::NewStub(*channel)->IngestIfc(&context, request, &response).ok());
+    ASSERT_TRUE(v1::BimService::NewStub(channel)->IngestIfc(&context, request, &response).ok());
     building_id = response.result().building().building_id();
   }
-  auto fetcher = std::make_unique<CountingFetcher>(*channel);
+  auto fetcher = std::make_unique<CountingFetcher>(channel);
   CountingFetcher* counter = fetcher.get();
   WorldLibrary library(FreshFolder("sim"), std::move(fetcher));
   v1::WorldSource source;
@@ -187,7 +181,6 @@ TEST(WorldLibraryTest, BuildingWorldsComeFromTheBimServiceOnce) {
   EXPECT_EQ(counter->fetches.load(), 1);
   source.set_building_id(std::string(64, 'd'));
   EXPECT_EQ(library.Get(source).status().code(), absl::StatusCode::kNotFound);
-  server->Shutdown();
 }
 
 }  // namespace

@@ -8,8 +8,8 @@ target_include_directories(sitenav_test_proto SYSTEM PUBLIC ${CMAKE_BINARY_DIR}/
 target_link_libraries(sitenav_test_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 
 # Helpers shared by tests.
-sitenav_library(sitenav_test_support SOURCES support/http_get.cc support/service_process.cc
-                DEPS sitenav_common CURL::libcurl PRIVATE_DEPS nlohmann_json::nlohmann_json)
+sitenav_library(sitenav_test_support SOURCES support/http_get.cc support/service_process.cc support/in_process_server.cc
+                DEPS sitenav_common CURL::libcurl gRPC::grpc++ PRIVATE_DEPS nlohmann_json::nlohmann_json)
 
 # One contract test program; ctest runs it once per service so failures name the service.
 sitenav_test(contract_test SOURCES contract_test.cc

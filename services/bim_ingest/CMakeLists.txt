@@ -41,7 +41,7 @@ if(SITENAV_BUILD_TESTS)
   sitenav_test(bim_building_store_test SOURCES building_store_test.cc DEPS sitenav_bim_ingest)
   target_compile_definitions(bim_building_store_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
-  sitenav_test(bim_service_test SOURCES bim_service_test.cc DEPS sitenav_bim_service sitenav_common
+  sitenav_test(bim_service_test SOURCES bim_service_test.cc DEPS sitenav_bim_service sitenav_common sitenav_test_support
                sitenav_sha256 prometheus-cpp::core TIMEOUT 300)
   target_compile_definitions(bim_service_test PRIVATE
     SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")

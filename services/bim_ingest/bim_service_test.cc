@@ -13,10 +13,9 @@
 #include "common/file.h"
 #include "common/sha256.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/server.h"
-#include "grpcpp/server_builder.h"
 #include "gtest/gtest.h"
 #include "prometheus/registry.h"
+#include "tests/support/in_process_server.h"
 
 namespace sitenav::bim {
 namespace {
@@ -32,25 +31,17 @@ class Server {
     options.max_file_bytes = max_file_bytes;
     options.max_chunk_bytes = 256 << 10;
     service_ = std::make_unique<BimServiceImpl>(options, &registry_);
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.SetMaxReceiveMessageSize(64 << 20);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
     EXPECT_TRUE(service_->Open().ok());
-    auto channel = NewChannel("127.0.0.1:" + std::to_string(port));
-    EXPECT_TRUE(channel.ok());
-    stub_ = v1::BimService::NewStub(*channel);
+    server_ = std::make_unique<sitenav::testing::InProcessServer>(std::vector<grpc::Service*>{service_.get()});
+    stub_ = v1::BimService::NewStub(server_->channel());
   }
-  ~Server() { server_->Shutdown(); }
 
   v1::BimService::Stub& stub() { return *stub_; }
 
  private:
   prometheus::Registry registry_;
   std::unique_ptr<BimServiceImpl> service_;
-  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<sitenav::testing::InProcessServer> server_;
   std::unique_ptr<v1::BimService::Stub> stub_;
 };
 

@@ -7,5 +7,5 @@ sitenav_library(sitenav_vlm_service SOURCES vlm_service.cc
 sitenav_executable(sitenav-vlm SOURCES main.cc DEPS sitenav_service_runtime sitenav_vlm_service)
 if(SITENAV_BUILD_TESTS)
   sitenav_test(vlm_service_test SOURCES vlm_service_test.cc
-               DEPS sitenav_vlm_service sitenav_fake_openai_server sitenav_common sitenav_image_proto opencv_core)
+               DEPS sitenav_vlm_service sitenav_fake_openai_server sitenav_test_support sitenav_common sitenav_image_proto opencv_core)
 endif()

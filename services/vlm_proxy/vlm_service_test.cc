@@ -9,12 +9,11 @@
 #include "common/client.h"
 #include "common/image_proto.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/server.h"
-#include "grpcpp/server_builder.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "services/vlm_proxy/prompts.h"
 #include "tests/support/fake_openai_server.h"
+#include "tests/support/in_process_server.h"
 
 namespace sitenav::vlm {
 namespace {
@@ -35,18 +34,8 @@ class VlmServiceTest : public ::testing::Test {
     options.api_key_env = "";
     service_ = std::make_unique<VlmServiceImpl>(options);
     ASSERT_TRUE(service_->Open().ok());
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.SetMaxReceiveMessageSize(64 << 20);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
-    auto channel = NewChannel("127.0.0.1:" + std::to_string(port));
-    ASSERT_TRUE(channel.ok());
-    stub_ = v1::VlmService::NewStub(*channel);
-  }
-  void TearDown() override {
-    if (server_) server_->Shutdown();
+    server_ = std::make_unique<sitenav::testing::InProcessServer>(std::vector<grpc::Service*>{service_.get()});
+    stub_ = v1::VlmService::NewStub(server_->channel());
   }
 
   // A small grey PNG frame: the service must re-encode it to JPEG for the model.
@@ -76,7 +65,7 @@ class VlmServiceTest : public ::testing::Test {
 
   std::unique_ptr<FakeOpenAiServer> fake_;
   std::unique_ptr<VlmServiceImpl> service_;
-  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<sitenav::testing::InProcessServer> server_;
   std::unique_ptr<v1::VlmService::Stub> stub_;
 };
 
