@@ -13,15 +13,23 @@ fail() { echo "stack_test: FAIL: $*" >&2; exit 1; }
 cleanup() { "$root/tools/stack" down >/dev/null 2>&1 || true; rm -rf "$run"; }
 trap cleanup EXIT
 
+# A health poll begun before the services exist must see them come up (fail-fast checks on a channel
+# whose first connect was refused never reconnect, so the poll has to wait for the connection).
+eval "$("$root/tools/stack" env)"
+"$bin/sitenav" health --wait_s=15 >"$run/early_health.txt" 2>&1 &
+early=$!
+sleep 0.3
+
 start=$(date +%s%N)
 "$root/tools/stack" up || fail "tools/stack up"
 elapsed_ms=$(( ($(date +%s%N) - start) / 1000000 ))
 echo "stack_test: up in ${elapsed_ms} ms"
 [ "$elapsed_ms" -lt 15000 ] || fail "up took ${elapsed_ms} ms (limit 15000)"
 
+wait "$early" || fail "a health poll started before the stack never saw it SERVING: $(cat "$run/early_health.txt")"
+
 "$root/tools/stack" status || fail "tools/stack status"
 
-eval "$("$root/tools/stack" env)"
 out=$("$bin/sitenav" health) || fail "sitenav health: $out"
 echo "$out"
 [ "$(grep -c ' SERVING$' <<<"$out")" -eq 7 ] || fail "expected 7 SERVING lines"

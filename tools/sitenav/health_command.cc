@@ -23,10 +23,13 @@ struct Result {
   bool serving = false;
 };
 
-Result CheckOnce(grpc::health::v1::Health::Stub& stub, absl::Duration timeout) {
+// One check. A single check fails fast when the service is down. While polling (--wait_s), calls wait
+// for the connection instead: a fail-fast call on a channel whose first connect was refused does not
+// make gRPC reconnect, so a poll begun before the services came up would see them down for good.
+Result CheckOnce(grpc::health::v1::Health::Stub& stub, absl::Duration timeout, bool wait_for_ready) {
   grpc::ClientContext context;
   SetDeadline(context, timeout);
-  context.set_wait_for_ready(false);  // a service that is down answers at once, so polling stays quick
+  context.set_wait_for_ready(wait_for_ready);
   grpc::health::v1::HealthCheckRequest request;
   request.set_service(absl::GetFlag(FLAGS_health_service));
   grpc::health::v1::HealthCheckResponse response;
@@ -45,6 +48,7 @@ int RunHealth(const std::vector<std::string>& args) {
   if (!ResolveTargets(args, &targets)) return 2;
   const absl::Duration timeout = absl::Seconds(absl::GetFlag(FLAGS_timeout_s));
   const absl::Time give_up = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_s));
+  const bool polling = absl::GetFlag(FLAGS_wait_s) > 0;
 
   ChannelOptions options;
   options.services = {"grpc.health.v1.Health"};
@@ -64,7 +68,9 @@ int RunHealth(const std::vector<std::string>& args) {
     for (size_t i = 0; i < targets.size(); ++i) {
       if (results[i].serving) continue;
       absl::Duration left = std::max(give_up - absl::Now(), absl::Milliseconds(1));
-      results[i] = CheckOnce(*stubs[i], std::min(timeout, std::max(left, absl::Milliseconds(200))));
+      // While polling, one check waits at most a second, so a down service does not hold up the rest.
+      const absl::Duration limit = polling ? std::min(timeout, absl::Seconds(1)) : timeout;
+      results[i] = CheckOnce(*stubs[i], std::min(limit, std::max(left, absl::Milliseconds(200))), polling);
       all = all && results[i].serving;
     }
     if (all || absl::Now() >= give_up) break;
