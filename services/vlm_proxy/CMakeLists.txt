@@ -1,11 +1,15 @@
 include(vlm.cmake)
 
+# The built-in baseline backend (no model).
+sitenav_library(sitenav_vlm_baseline SOURCES baseline.cc DEPS sitenav_vlm_tasks Eigen3::Eigen PRIVATE_DEPS absl::str_format)
+
 # The gRPC layer over the tasks, and the binary.
 sitenav_library(sitenav_vlm_service SOURCES vlm_service.cc
-                DEPS sitenav_vlm_tasks sitenav_proto gRPC::grpc++
+                DEPS sitenav_vlm_tasks sitenav_vlm_baseline sitenav_proto gRPC::grpc++
                 PRIVATE_DEPS sitenav_image_proto sitenav_common opencv_core)
 sitenav_executable(sitenav-vlm SOURCES main.cc DEPS sitenav_service_runtime sitenav_vlm_service)
 if(SITENAV_BUILD_TESTS)
+  sitenav_test(vlm_baseline_test SOURCES baseline_test.cc DEPS sitenav_vlm_baseline)
   sitenav_test(vlm_service_test SOURCES vlm_service_test.cc
                DEPS sitenav_vlm_service sitenav_fake_openai_server sitenav_test_support sitenav_common sitenav_image_proto opencv_core)
 endif()

@@ -9,6 +9,7 @@
 #include "common/status.h"
 #include "grpcpp/server_context.h"
 #include "opencv2/core.hpp"
+#include "services/vlm_proxy/baseline.h"
 #include "services/vlm_proxy/openai_client.h"
 #include "services/vlm_proxy/prompts.h"
 #include "services/vlm_proxy/tasks.h"
@@ -112,6 +113,44 @@ std::vector<SceneInstructionText> Instructions(const google::protobuf::RepeatedP
   return out;
 }
 
+// The call record of a baseline answer: no model, no template, always "ok".
+void BaselineCallInfo(v1::VlmTask task, const std::string& detail, v1::VlmCallInfo* out) {
+  out->set_task(task);
+  out->set_backend_name("baseline");
+  out->set_backend_kind(v1::VLM_BACKEND_KIND_BASELINE);
+  out->set_start_time_unix_s(absl::ToDoubleSeconds(absl::Now() - absl::UnixEpoch()));
+  out->set_outcome(v1::VLM_OUTCOME_OK);
+  out->set_detail(absl::StrCat("baseline backend (no model): ", detail));
+}
+
+// What the baseline reads of the structured context.
+absl::StatusOr<BaselineContext> BaselineContextOf(const v1::StructuredContext& context, const v1::SubTask& subtask) {
+  BaselineContext out;
+  if (context.has_goal_in_body()) {
+    const v1::Point3& g = context.goal_in_body();
+    if (!std::isfinite(g.x_m()) || !std::isfinite(g.y_m())) {
+      return absl::InvalidArgumentError("context.goal_in_body: not finite");
+    }
+    out.goal_in_body = Eigen::Vector2d(g.x_m(), g.y_m());
+  }
+  if (subtask.goal_radius_m() > 0) out.goal_radius_m = subtask.goal_radius_m();
+  const v1::CameraFrame& frame = context.latest_frame();
+  if (frame.has_depth()) {
+    SITENAV_ASSIGN_OR_RETURN(cv::Mat metres, DepthToMetres(frame.depth(), "context.latest_frame.depth"));
+    if (!(frame.intrinsics().fx_px() > 0)) {
+      return absl::InvalidArgumentError("context.latest_frame.intrinsics.fx_px: required with a depth image");
+    }
+    DepthView view;
+    view.width_px = metres.cols;
+    view.height_px = metres.rows;
+    view.hfov_rad = 2 * std::atan(metres.cols / 2.0 / frame.intrinsics().fx_px());
+    view.depth_m.assign(reinterpret_cast<const float*>(metres.data),
+                        reinterpret_cast<const float*>(metres.data) + metres.total());
+    out.depth = std::move(view);
+  }
+  return out;
+}
+
 }  // namespace
 
 VlmServiceOptions VlmServiceOptions::FromFlags() {
@@ -148,18 +187,9 @@ absl::Status VlmServiceImpl::Open() {
   return absl::OkStatus();
 }
 
-absl::StatusOr<const VlmTasks*> VlmServiceImpl::Tasks() const {
-  if (tasks_ == nullptr) {
-    return absl::FailedPreconditionError(
-        "no VLM backend configured: set --vlm_base_url (SITENAV_VLM_BASE_URL) to an OpenAI-compatible endpoint");
-  }
-  return tasks_.get();
-}
-
 grpc::Status VlmServiceImpl::DecideActions(grpc::ServerContext* context, const v1::DecideActionsRequest* request,
                                            v1::DecideActionsResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(const VlmTasks* tasks, Tasks());
     SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     DecideActionsInput input;
     SITENAV_ASSIGN_OR_RETURN(input.frames_jpeg, Jpegs(request->frames(), "frames"));
@@ -189,7 +219,16 @@ grpc::Status VlmServiceImpl::DecideActions(grpc::ServerContext* context, const v
     }
     if (request->has_max_actions()) input.max_actions = request->max_actions();
     input.scene_instructions = Instructions(request->scene_instructions());
-    SITENAV_ASSIGN_OR_RETURN(auto result, tasks->DecideActions(input, options));
+    if (tasks_ == nullptr) {
+      SITENAV_ASSIGN_OR_RETURN(BaselineContext baseline, BaselineContextOf(request->context(), request->subtask()));
+      const DecideActionsAnswer answer = BaselineDecideActions(input, baseline);
+      for (NavAction a : answer.actions) response->add_actions(static_cast<v1::Action>(static_cast<int>(a) + 1));
+      response->set_subtask_done(answer.subtask_done);
+      response->set_rationale(answer.rationale);
+      BaselineCallInfo(v1::VLM_TASK_DECIDE_ACTIONS, "goal bearing and free depth ahead", response->mutable_call());
+      return absl::OkStatus();
+    }
+    SITENAV_ASSIGN_OR_RETURN(auto result, tasks_->DecideActions(input, options));
     for (NavAction a : result.answer.actions) response->add_actions(static_cast<v1::Action>(static_cast<int>(a) + 1));
     response->set_subtask_done(result.answer.subtask_done);
     response->set_rationale(result.answer.rationale);
@@ -203,7 +242,17 @@ grpc::Status VlmServiceImpl::AssessTraversability(grpc::ServerContext* context,
                                                   const v1::AssessTraversabilityRequest* request,
                                                   v1::AssessTraversabilityResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(const VlmTasks* tasks, Tasks());
+    if (tasks_ == nullptr) {
+      // Without a model nothing tells a curtain from a wall: the conservative verdict (seed 002: fly).
+      v1::TraversabilityAssessment* out = response->mutable_assessment();
+      out->set_traversable(false);
+      out->set_mode(v1::LOCOMOTION_MODE_AIR);
+      out->set_confidence_threshold(request->has_confidence_threshold() ? request->confidence_threshold() : 0.85);
+      out->set_reason("baseline: soft and rigid obstacles look alike without a model; rigid, fly");
+      BaselineCallInfo(v1::VLM_TASK_ASSESS_TRAVERSABILITY, "conservative verdict", response->mutable_call());
+      return absl::OkStatus();
+    }
+    const VlmTasks* tasks = tasks_.get();
     SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     AssessTraversabilityInput input;
     SITENAV_ASSIGN_OR_RETURN(input.frames_jpeg, Jpegs(request->frames(), "frames"));
@@ -238,9 +287,14 @@ grpc::Status VlmServiceImpl::AssessTraversability(grpc::ServerContext* context,
 grpc::Status VlmServiceImpl::ScoreRelevance(grpc::ServerContext* context, const v1::ScoreRelevanceRequest* request,
                                             v1::ScoreRelevanceResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(const VlmTasks* tasks, Tasks());
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     if (request->patches_size() > 0) return absl::UnimplementedError("patches: patch scores are not available yet");
+    if (tasks_ == nullptr) {
+      response->set_score(0.0);
+      BaselineCallInfo(v1::VLM_TASK_SCORE_RELEVANCE, "no image-text model: score 0", response->mutable_call());
+      return absl::OkStatus();
+    }
+    const VlmTasks* tasks = tasks_.get();
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     ScoreRelevanceInput input;
     SITENAV_ASSIGN_OR_RETURN(input.image_jpeg, Jpeg(request->image(), "image"));
     input.target = request->target();
@@ -259,7 +313,14 @@ grpc::Status VlmServiceImpl::ScoreRelevance(grpc::ServerContext* context, const 
 grpc::Status VlmServiceImpl::SelectRoute(grpc::ServerContext* context, const v1::SelectRouteRequest* request,
                                          v1::SelectRouteResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(const VlmTasks* tasks, Tasks());
+    if (request->candidates_size() == 0) return absl::InvalidArgumentError("candidates: at least one is required");
+    if (tasks_ == nullptr) {
+      response->set_chosen_index(0);
+      response->set_reason("baseline: the planner's first candidate (its cheapest)");
+      BaselineCallInfo(v1::VLM_TASK_SELECT_ROUTE, "keeps the planner's choice", response->mutable_call());
+      return absl::OkStatus();
+    }
+    const VlmTasks* tasks = tasks_.get();
     SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     SelectRouteInput input;
     input.instruction = request->instruction();
@@ -277,7 +338,13 @@ grpc::Status VlmServiceImpl::SelectRoute(grpc::ServerContext* context, const v1:
 grpc::Status VlmServiceImpl::WriteRouteText(grpc::ServerContext* context, const v1::WriteRouteTextRequest* request,
                                             v1::WriteRouteTextResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(const VlmTasks* tasks, Tasks());
+    if (tasks_ == nullptr) {
+      // No sub-tasks: the planner's templates take over, as after a model's fallback.
+      response->set_global_description(request->route().text());
+      BaselineCallInfo(v1::VLM_TASK_WRITE_ROUTE_TEXT, "the planner's route text, no sub-tasks", response->mutable_call());
+      return absl::OkStatus();
+    }
+    const VlmTasks* tasks = tasks_.get();
     SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     WriteRouteTextInput input;
     input.instruction = request->instruction();

@@ -6,9 +6,10 @@
 //   runtime.AddService(&service);
 //   runtime.Run([&] { return service.Open(); });   // loads the prompts, builds the backend
 //
-// Backend today: `openai` (--vlm_base_url, --vlm_model, --vlm_api_key_env). Without a base URL the task
-// RPCs answer FAILED_PRECONDITION (the built-in baseline backend has not landed yet). DetectTarget,
-// traces and backend management answer UNIMPLEMENTED. Thread-safe.
+// Backends: `openai` when --vlm_base_url is set (--vlm_model, --vlm_api_key_env), else the built-in
+// `baseline` (baseline.h: goal bearing and free depth from the request's structured context; route
+// tasks keep the planner's choice; traversability "rigid, fly"; relevance 0), flagged in every call
+// record. DetectTarget, traces and backend management answer UNIMPLEMENTED. Thread-safe.
 #ifndef SITENAV_SERVICES_VLM_PROXY_VLM_SERVICE_H_
 #define SITENAV_SERVICES_VLM_PROXY_VLM_SERVICE_H_
 
@@ -62,9 +63,6 @@ class VlmServiceImpl final : public v1::VlmService::Service {
                                    v1::ListPromptTemplatesResponse*) override;
 
  private:
-  // The tasks when a backend is configured, else FAILED_PRECONDITION.
-  absl::StatusOr<const VlmTasks*> Tasks() const;
-
   const VlmServiceOptions options_;
   std::unique_ptr<PromptLibrary> prompts_;
   std::unique_ptr<OpenAiClient> client_;

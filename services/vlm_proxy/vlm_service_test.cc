@@ -168,19 +168,44 @@ TEST_F(VlmServiceTest, BadRequestsNameTheField) {
   EXPECT_EQ(fake_->request_count(), 0u) << "nothing reached the model";
 }
 
-TEST_F(VlmServiceTest, WithoutABackendTasksAreAPreconditionAndTemplatesAreListed) {
+TEST_F(VlmServiceTest, WithoutAnEndpointTheBaselineAnswersAndSaysSo) {
   Start(false);
+  // The goal lies to the left of the heading: the baseline turns toward it.
+  v1::DecideActionsRequest request = Decide();
+  request.mutable_context()->mutable_goal_in_body()->set_x_m(0.2);
+  request.mutable_context()->mutable_goal_in_body()->set_y_m(2.0);
   v1::DecideActionsResponse response;
-  grpc::Status status = Call(Decide(), &response);
-  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
-  EXPECT_NE(status.error_message().find("--vlm_base_url"), std::string::npos);
+  grpc::Status status = Call(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_GE(response.actions_size(), 1);
+  EXPECT_EQ(response.actions(0), v1::ACTION_TURN_LEFT);
+  EXPECT_EQ(response.call().backend_kind(), v1::VLM_BACKEND_KIND_BASELINE);
+  EXPECT_NE(response.call().detail().find("baseline"), std::string::npos);
+  EXPECT_EQ(fake_->request_count(), 0u) << "the baseline calls no model";
+  // A depth frame without intrinsics is refused, naming the field.
+  *request.mutable_context()->mutable_latest_frame()->mutable_depth() = *MatToImage(
+      cv::Mat(48, 64, CV_16UC1, cv::Scalar(2000)), v1::IMAGE_ENCODING_DEPTH_U16_MM);
+  status = Call(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("intrinsics"), std::string::npos) << status.error_message();
+  {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(10));
+    v1::AssessTraversabilityRequest traverse;
+    *traverse.add_frames() = Frame(100);
+    v1::AssessTraversabilityResponse verdict;
+    ASSERT_TRUE(stub_->AssessTraversability(&context, traverse, &verdict).ok());
+    EXPECT_FALSE(verdict.assessment().traversable());
+    EXPECT_EQ(verdict.assessment().mode(), v1::LOCOMOTION_MODE_AIR);
+    EXPECT_EQ(verdict.call().backend_kind(), v1::VLM_BACKEND_KIND_BASELINE);
+  }
 
   grpc::ClientContext context;
   SetDeadline(context, absl::Seconds(10));
-  v1::ListPromptTemplatesRequest request;
-  request.set_include_text(true);
+  v1::ListPromptTemplatesRequest list;
+  list.set_include_text(true);
   v1::ListPromptTemplatesResponse templates;
-  ASSERT_TRUE(stub_->ListPromptTemplates(&context, request, &templates).ok());
+  ASSERT_TRUE(stub_->ListPromptTemplates(&context, list, &templates).ok());
   int tasks = 0;
   for (const v1::PromptTemplate& t : templates.templates()) {
     if (t.task() == v1::VLM_TASK_UNSPECIFIED) continue;

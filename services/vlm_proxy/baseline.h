@@ -1,0 +1,50 @@
+// The `baseline` backend: deterministic answers without a model, from the structured context the
+// orchestrator passes (the latest depth frame and the sub-task's goal in the robot's body frame). It
+// is the default when no endpoint is configured, a floor for comparing models, and it says so in
+// every call record (backend kind BASELINE).
+//
+//   DecideActionsAnswer answer = BaselineDecideActions(input, context);
+//
+// Decide actions: done within the goal radius; else turn toward the goal when it lies off the heading
+// by more than half a turn; else step forward while the depth ahead is clear for the body; when it is
+// not, turn toward the half of the view with more free space. Route tasks keep the planner's choice (candidate 0)
+// and leave sub-tasks to the planner's templates; traversability answers the conservative "rigid, fly";
+// relevance is 0. Pure functions, thread-safe.
+#ifndef SITENAV_SERVICES_VLM_PROXY_BASELINE_H_
+#define SITENAV_SERVICES_VLM_PROXY_BASELINE_H_
+
+#include <optional>
+#include <vector>
+
+#include "Eigen/Core"
+#include "services/vlm_proxy/tasks.h"
+
+namespace sitenav::vlm {
+
+// A metric z-depth image (0 = no return) and its horizontal field of view.
+struct DepthView {
+  int width_px = 0;
+  int height_px = 0;
+  std::vector<float> depth_m;  // row-major
+  double hfov_rad = 0.0;
+};
+
+struct BaselineContext {
+  std::optional<DepthView> depth;
+  // Goal of the sub-task in the body frame (x forward, y left), metres.
+  std::optional<Eigen::Vector2d> goal_in_body;
+  double goal_radius_m = 0.5;
+  // Body half-width kept clear when stepping forward.
+  double body_radius_m = 0.3;
+};
+
+DecideActionsAnswer BaselineDecideActions(const DecideActionsInput& input, const BaselineContext& context);
+
+// Nearest depth (m) in the image columns that a body of `half_width_m` sweeps when it walks straight
+// ahead, over the middle band of rows (ignoring the floor below and the ceiling above); +infinity when
+// nothing returns. `offset_m` shifts the corridor sideways (positive = left).
+double FreeDepthAhead(const DepthView& depth, double half_width_m, double offset_m = 0.0);
+
+}  // namespace sitenav::vlm
+
+#endif  // SITENAV_SERVICES_VLM_PROXY_BASELINE_H_
