@@ -10,6 +10,11 @@ sitenav_library(sitenav_vlm_service SOURCES vlm_service.cc
 sitenav_executable(sitenav-vlm SOURCES main.cc DEPS sitenav_service_runtime sitenav_vlm_service)
 if(SITENAV_BUILD_TESTS)
   sitenav_test(vlm_baseline_test SOURCES baseline_test.cc DEPS sitenav_vlm_baseline)
+  # The baseline on frames the simulator renders of the sample building.
+  sitenav_test(vlm_baseline_render_test SOURCES baseline_render_test.cc
+               DEPS sitenav_vlm_baseline sitenav_sim_session sitenav_bim_ingest sitenav_common)
+  target_compile_definitions(vlm_baseline_render_test PRIVATE
+    SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
   sitenav_test(vlm_service_test SOURCES vlm_service_test.cc
                DEPS sitenav_vlm_service sitenav_fake_openai_server sitenav_test_support sitenav_common sitenav_image_proto opencv_core)
 endif()
