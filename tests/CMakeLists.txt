@@ -43,3 +43,7 @@ set_tests_properties(bim_cli_test PROPERTIES TIMEOUT 120 LABELS bim ENVIRONMENT 
 # sitenav sim render / path on the sample building.
 add_test(NAME sim_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
 set_tests_properties(sim_cli_test PROPERTIES TIMEOUT 120 LABELS sim ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# sitenav vlm ask against sitenav-vlm's built-in baseline.
+add_test(NAME vlm_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vlm_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(vlm_cli_test PROPERTIES TIMEOUT 120 LABELS vlm ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")

@@ -44,10 +44,11 @@ absl::StatusOr<std::vector<std::string>> Jpegs(const google::protobuf::RepeatedP
   return out;
 }
 
-absl::StatusOr<TaskCallOptions> CallOptions(const v1::VlmCallOptions& options, const grpc::ServerContext* context) {
-  if (!options.backend().empty() && options.backend() != "openai") {
+absl::StatusOr<TaskCallOptions> CallOptions(const v1::VlmCallOptions& options, const grpc::ServerContext* context,
+                                            const std::string& configured) {
+  if (!options.backend().empty() && options.backend() != configured) {
     return absl::InvalidArgumentError(absl::StrCat("options.backend: no backend '", options.backend().substr(0, 40),
-                                                   "' (configured: openai)"));
+                                                   "' (configured: ", configured, ")"));
   }
   TaskCallOptions out;
   if (options.has_temperature()) {
@@ -190,7 +191,7 @@ absl::Status VlmServiceImpl::Open() {
 grpc::Status VlmServiceImpl::DecideActions(grpc::ServerContext* context, const v1::DecideActionsRequest* request,
                                            v1::DecideActionsResponse* response) {
   auto run = [&]() -> absl::Status {
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context, BackendName()));
     DecideActionsInput input;
     SITENAV_ASSIGN_OR_RETURN(input.frames_jpeg, Jpegs(request->frames(), "frames"));
     input.memory.assign(request->memory().begin(), request->memory().end());
@@ -242,6 +243,7 @@ grpc::Status VlmServiceImpl::AssessTraversability(grpc::ServerContext* context,
                                                   const v1::AssessTraversabilityRequest* request,
                                                   v1::AssessTraversabilityResponse* response) {
   auto run = [&]() -> absl::Status {
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context, BackendName()));
     if (tasks_ == nullptr) {
       // Without a model nothing tells a curtain from a wall: the conservative verdict (seed 002: fly).
       v1::TraversabilityAssessment* out = response->mutable_assessment();
@@ -253,7 +255,6 @@ grpc::Status VlmServiceImpl::AssessTraversability(grpc::ServerContext* context,
       return absl::OkStatus();
     }
     const VlmTasks* tasks = tasks_.get();
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     AssessTraversabilityInput input;
     SITENAV_ASSIGN_OR_RETURN(input.frames_jpeg, Jpegs(request->frames(), "frames"));
     if (request->has_confidence_threshold()) input.confidence_threshold = request->confidence_threshold();
@@ -288,13 +289,13 @@ grpc::Status VlmServiceImpl::ScoreRelevance(grpc::ServerContext* context, const 
                                             v1::ScoreRelevanceResponse* response) {
   auto run = [&]() -> absl::Status {
     if (request->patches_size() > 0) return absl::UnimplementedError("patches: patch scores are not available yet");
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context, BackendName()));
     if (tasks_ == nullptr) {
       response->set_score(0.0);
       BaselineCallInfo(v1::VLM_TASK_SCORE_RELEVANCE, "no image-text model: score 0", response->mutable_call());
       return absl::OkStatus();
     }
     const VlmTasks* tasks = tasks_.get();
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     ScoreRelevanceInput input;
     SITENAV_ASSIGN_OR_RETURN(input.image_jpeg, Jpeg(request->image(), "image"));
     input.target = request->target();
@@ -314,6 +315,7 @@ grpc::Status VlmServiceImpl::SelectRoute(grpc::ServerContext* context, const v1:
                                          v1::SelectRouteResponse* response) {
   auto run = [&]() -> absl::Status {
     if (request->candidates_size() == 0) return absl::InvalidArgumentError("candidates: at least one is required");
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context, BackendName()));
     if (tasks_ == nullptr) {
       response->set_chosen_index(0);
       response->set_reason("baseline: the planner's first candidate (its cheapest)");
@@ -321,7 +323,6 @@ grpc::Status VlmServiceImpl::SelectRoute(grpc::ServerContext* context, const v1:
       return absl::OkStatus();
     }
     const VlmTasks* tasks = tasks_.get();
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     SelectRouteInput input;
     input.instruction = request->instruction();
     SITENAV_ASSIGN_OR_RETURN(input.floor_plans_jpeg, Jpegs(request->floor_plans(), "floor_plans"));
@@ -338,6 +339,7 @@ grpc::Status VlmServiceImpl::SelectRoute(grpc::ServerContext* context, const v1:
 grpc::Status VlmServiceImpl::WriteRouteText(grpc::ServerContext* context, const v1::WriteRouteTextRequest* request,
                                             v1::WriteRouteTextResponse* response) {
   auto run = [&]() -> absl::Status {
+    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context, BackendName()));
     if (tasks_ == nullptr) {
       // No sub-tasks: the planner's templates take over, as after a model's fallback.
       response->set_global_description(request->route().text());
@@ -345,7 +347,6 @@ grpc::Status VlmServiceImpl::WriteRouteText(grpc::ServerContext* context, const 
       return absl::OkStatus();
     }
     const VlmTasks* tasks = tasks_.get();
-    SITENAV_ASSIGN_OR_RETURN(TaskCallOptions options, CallOptions(request->options(), context));
     WriteRouteTextInput input;
     input.instruction = request->instruction();
     SITENAV_ASSIGN_OR_RETURN(input.floor_plans_jpeg, Jpegs(request->floor_plans(), "floor_plans"));

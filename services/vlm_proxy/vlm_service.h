@@ -63,6 +63,9 @@ class VlmServiceImpl final : public v1::VlmService::Service {
                                    v1::ListPromptTemplatesResponse*) override;
 
  private:
+  // The backend the task RPCs use: "openai" with an endpoint, else "baseline".
+  std::string BackendName() const { return tasks_ != nullptr ? "openai" : "baseline"; }
+
   const VlmServiceOptions options_;
   std::unique_ptr<PromptLibrary> prompts_;
   std::unique_ptr<OpenAiClient> client_;

@@ -27,7 +27,8 @@
 ABSL_FLAG(std::string, out, "",
           "Output folder: bim ingest writes building.json, scene_graph.json, floor_<storey>.png, world.glb; "
           "sim render writes rgb.png, depth.png, semantic.png");
-ABSL_FLAG(std::string, server, "", "bim: the BIM service to use (a service name or host:port); empty = ingest locally");
+ABSL_FLAG(std::string, server, "",
+          "bim, vlm: the service to use (a service name or host:port); bim ingest: empty = ingest locally");
 ABSL_FLAG(double, bim_timeout_s, 300, "bim --server: deadline of each call, in seconds (uploads of large files take long)");
 ABSL_FLAG(int, chunk_kb, 1024, "bim ingest --server: size of the upload chunks, in KiB (at most 4096)");
 

@@ -21,6 +21,9 @@ const std::vector<Command>& Commands() {
       {"sim", "render a robot's camera in a building, or find a navmesh path (simulator library, no service)",
        "render --world=FILE --profile=NAME --pose=x,y,z,yaw_deg --out=DIR | path --world=FILE --from=x,y,z --to=x,y,z",
        RunSim},
+      {"vlm", "ask the VLM proxy one task (decide actions, traversability) with frames from a folder",
+       "ask --task=decide-actions|assess-traversability --frames=DIR [--subtask=TEXT] [--goal=x,y] [--server=vlm]",
+       RunVlm},
   };
   return *commands;
 }

@@ -39,6 +39,7 @@ int RunInfo(const std::vector<std::string>& args);
 int RunPing(const std::vector<std::string>& args);
 int RunReflect(const std::vector<std::string>& args);
 int RunSim(const std::vector<std::string>& args);
+int RunVlm(const std::vector<std::string>& args);
 int RunBim(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
