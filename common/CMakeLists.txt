@@ -30,6 +30,10 @@ sitenav_library(sitenav_geometry_proto SOURCES geometry_proto.cc DEPS sitenav_pr
 sitenav_library(sitenav_sha256 SOURCES sha256.cc PRIVATE_DEPS OpenSSL::Crypto)
 sitenav_library(sitenav_upload SOURCES upload.cc DEPS sitenav_sha256 absl::status absl::strings gRPC::grpc++)
 
+# Calls to the BIM service shared by its clients.
+sitenav_library(sitenav_bim_client SOURCES bim_client.cc DEPS sitenav_proto absl::statusor absl::time
+                PRIVATE_DEPS sitenav_common sitenav_sha256)
+
 # OpenCV <-> image messages.
 sitenav_library(sitenav_image_proto SOURCES image_proto.cc DEPS sitenav_proto sitenav_common
                 PRIVATE_DEPS opencv_core opencv_imgproc opencv_imgcodecs)

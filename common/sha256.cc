@@ -34,6 +34,14 @@ std::string Sha256::HexDigest() {
   return hex;
 }
 
+bool IsSha256Hex(std::string_view text) {
+  if (text.size() != 64) return false;
+  for (char c : text) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
 std::string Sha256Hex(std::string_view bytes) {
   Sha256 digest;
   digest.Update(bytes);

@@ -32,6 +32,10 @@ class Sha256 {
 // Lower-case hex SHA-256 of `bytes`.
 std::string Sha256Hex(std::string_view bytes);
 
+// Whether `text` has the form Sha256Hex gives: 64 lower-case hex digits (content ids: buildings,
+// worlds, FileInfo.sha256_hex).
+bool IsSha256Hex(std::string_view text);
+
 }  // namespace sitenav
 
 #endif  // SITENAV_COMMON_SHA256_H_

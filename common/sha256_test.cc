@@ -23,5 +23,15 @@ TEST(Sha256Test, IncrementalEqualsWhole) {
   EXPECT_EQ(digest.HexDigest(), Sha256Hex(text));
 }
 
+TEST(Sha256Test, HexFormIsChecked) {
+  EXPECT_TRUE(IsSha256Hex(Sha256Hex("abc")));
+  EXPECT_TRUE(IsSha256Hex(std::string(64, 'a')));
+  EXPECT_FALSE(IsSha256Hex(std::string(64, 'A')));
+  EXPECT_FALSE(IsSha256Hex(std::string(63, 'a')));
+  EXPECT_FALSE(IsSha256Hex(std::string(64, 'g')));
+  EXPECT_FALSE(IsSha256Hex("../../etc/passwd"));
+  EXPECT_FALSE(IsSha256Hex(""));
+}
+
 }  // namespace
 }  // namespace sitenav

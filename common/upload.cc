@@ -1,17 +1,6 @@
 #include "common/upload.h"
 
 namespace sitenav {
-namespace {
-
-bool IsSha256Hex(const std::string& text) {
-  if (text.size() != 64) return false;
-  for (char c : text) {
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
-  }
-  return true;
-}
-
-}  // namespace
 
 absl::Status CheckUploadHeader(uint64_t declared_size, const std::string& sha256_hex, const UploadLimits& limits) {
   if (declared_size > limits.max_file_bytes) {

@@ -8,7 +8,7 @@ include(testing.cmake OPTIONAL)
 # The worlds sessions run in: uploaded GLBs, GLBs of the data folder, BIM world meshes.
 sitenav_library(sitenav_sim_worlds SOURCES world_library.cc spaces.cc
                 DEPS sitenav_world_mesh sitenav_proto absl::status absl::statusor absl::time Eigen3::Eigen
-                PRIVATE_DEPS sitenav_common sitenav_sha256 sitenav_geometry_proto gRPC::grpc++)
+                PRIVATE_DEPS sitenav_common sitenav_bim_client sitenav_sha256 sitenav_geometry_proto gRPC::grpc++)
 if(SITENAV_BUILD_TESTS)
   sitenav_test(sim_world_library_test SOURCES world_library_test.cc DEPS sitenav_sim_worlds sitenav_bim_service sitenav_test_support
                sitenav_common)

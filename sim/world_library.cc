@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "common/bim_client.h"
 #include "common/client.h"
 #include "common/file.h"
 #include "common/geometry_proto.h"
@@ -20,14 +21,6 @@ namespace fs = std::filesystem;
 // Largest world file accepted from the data folder or the BIM service.
 constexpr uint64_t kMaxWorldBytes = uint64_t{1} << 30;
 
-bool IsSha256Hex(const std::string& id) {
-  if (id.size() != 64) return false;
-  for (char c : id) {
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
-  }
-  return true;
-}
-
 absl::Status CheckId(const std::string& id, const char* field) {
   if (!IsSha256Hex(id)) {
     return absl::InvalidArgumentError(
@@ -43,29 +36,8 @@ BimWorldFetcher::BimWorldFetcher(std::shared_ptr<grpc::Channel> channel, absl::D
 
 absl::StatusOr<std::string> BimWorldFetcher::FetchBuildingMesh(const std::string& building_id) {
   auto stub = v1::BimService::NewStub(channel_);
-  grpc::ClientContext context;
-  SetDeadline(context, timeout_);
-  v1::GetWorldMeshRequest request;
-  request.set_building_id(building_id);
-  request.set_max_chunk_bytes(4u << 20);
-  auto reader = stub->GetWorldMesh(&context, request);
-  v1::GetWorldMeshResponse message;
-  v1::WorldMeshInfo info;
-  std::string glb;
-  while (reader->Read(&message)) {
-    if (message.has_info()) info = message.info();
-    if (glb.size() + message.data().size() > kMaxWorldBytes) {
-      context.TryCancel();
-      return absl::ResourceExhaustedError(absl::StrCat("building ", building_id, ": world mesh larger than 1 GiB"));
-    }
-    glb += message.data();
-  }
-  SITENAV_RETURN_IF_ERROR(Annotate(FromGrpcStatus(reader->Finish()), absl::StrCat("bim GetWorldMesh ", building_id)));
-  if (glb.size() != info.size_bytes() || (!info.sha256_hex().empty() && Sha256Hex(glb) != info.sha256_hex())) {
-    return absl::DataLossError(absl::StrCat("building ", building_id, ": world mesh arrived damaged (", glb.size(),
-                                            " of ", info.size_bytes(), " bytes)"));
-  }
-  return glb;
+  SITENAV_ASSIGN_OR_RETURN(WorldMeshDownload mesh, DownloadWorldMesh(*stub, building_id, timeout_));
+  return std::move(mesh.glb);
 }
 
 std::vector<SpaceArea> SpacesFromBuilding(const v1::Building& building) {

@@ -75,7 +75,7 @@ namespace {
 
 absl::Status CheckBuildingId(const std::string& id) {
   if (id.empty()) return absl::InvalidArgumentError("building_id: required");
-  if (!IsBuildingId(id)) {
+  if (!IsSha256Hex(id)) {
     return absl::InvalidArgumentError(
         absl::StrCat("building_id: '", id.substr(0, 80), "' is not a building id (64 lower-case hex digits)"));
   }

@@ -7,6 +7,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "common/file.h"
+#include "common/sha256.h"
 #include "common/status.h"
 #include "services/bim_ingest/building_proto.h"
 
@@ -52,11 +53,6 @@ absl::Status StatusOf(const std::error_code& error, const std::string& what) {
 
 }  // namespace
 
-bool IsBuildingId(std::string_view id) {
-  return id.size() == 64 &&
-         std::all_of(id.begin(), id.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
-}
-
 BuildingStore::BuildingStore(fs::path root) : root_(std::move(root)) {}
 
 absl::StatusOr<std::unique_ptr<BuildingStore>> BuildingStore::Open(const fs::path& root) {
@@ -70,7 +66,7 @@ absl::StatusOr<std::unique_ptr<BuildingStore>> BuildingStore::Open(const fs::pat
       fs::remove_all(entry.path(), error);  // an interrupted write or delete
       continue;
     }
-    if (!IsBuildingId(name) || !entry.is_directory()) continue;
+    if (!IsSha256Hex(name) || !entry.is_directory()) continue;
     absl::StatusOr<v1::Building> building = ReadProto<v1::Building>(entry.path() / kBuilding);
     if (!building.ok()) {
       store->warnings_.push_back(absl::StrCat(name, ": skipped: ", std::string(building.status().message())));
@@ -101,7 +97,7 @@ size_t BuildingStore::size() const {
 
 absl::Status BuildingStore::Put(const IngestedBuilding& building, std::string_view source_bytes) {
   const std::string& id = building.building.building_id();
-  if (!IsBuildingId(id)) return absl::InvalidArgumentError(absl::StrCat("building_id '", id, "' is not a SHA-256"));
+  if (!IsSha256Hex(id)) return absl::InvalidArgumentError(absl::StrCat("building_id '", id, "' is not a SHA-256"));
   if (Contains(id)) return absl::AlreadyExistsError(absl::StrCat("building ", id, " is already stored"));
   const fs::path folder = root_ / absl::StrCat(id, kWriting, RandomSuffix());
   std::error_code error;

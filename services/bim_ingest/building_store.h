@@ -73,9 +73,6 @@ class BuildingStore {
   std::map<std::string, v1::Building> basic_;  // guarded by mutex_; id -> view BASIC
 };
 
-// Whether `id` looks like a building id (64 lower-case hex digits).
-bool IsBuildingId(std::string_view id);
-
 }  // namespace sitenav::bim
 
 #endif  // SITENAV_SERVICES_BIM_INGEST_BUILDING_STORE_H_

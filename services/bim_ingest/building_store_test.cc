@@ -154,13 +154,5 @@ TEST(BuildingStoreTest, RefusesAnUnusableFolder) {
   EXPECT_NE(store.status().message().find(root.string()), std::string::npos) << store.status();
 }
 
-TEST(BuildingIdTest, OnlySha256Hex) {
-  EXPECT_TRUE(IsBuildingId(std::string(64, 'a')));
-  EXPECT_FALSE(IsBuildingId(std::string(64, 'A')));
-  EXPECT_FALSE(IsBuildingId(std::string(63, 'a')));
-  EXPECT_FALSE(IsBuildingId("../../etc/passwd"));
-  EXPECT_FALSE(IsBuildingId(""));
-}
-
 }  // namespace
 }  // namespace sitenav::bim

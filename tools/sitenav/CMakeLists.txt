@@ -1,6 +1,6 @@
 # build/bin/sitenav: the command-line client of every SiteNav service.
 sitenav_library(sitenav_cli
   SOURCES commands.cc health_command.cc diagnostics_commands.cc bim_command.cc sim_command.cc vlm_command.cc
-  DEPS sitenav_common sitenav_health_proto sitenav_reflection_proto sitenav_bim_ingest sitenav_sim_session sitenav_image_proto sitenav_sha256
+  DEPS sitenav_common sitenav_health_proto sitenav_reflection_proto sitenav_bim_ingest sitenav_sim_session sitenav_image_proto sitenav_sha256 sitenav_bim_client
        opencv_core opencv_imgproc)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)

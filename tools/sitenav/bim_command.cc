@@ -15,6 +15,7 @@
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
+#include "common/bim_client.h"
 #include "common/client.h"
 #include "common/file.h"
 #include "common/status.h"
@@ -170,23 +171,10 @@ absl::StatusOr<bool> IngestThroughServer(const std::string& path, bim::IngestedB
     SITENAV_RETURN_IF_ERROR(FromGrpcStatus(status));
     out->floor_plans.push_back(std::move(*response.mutable_floor_plan()));
   }
-  {
-    grpc::ClientContext context;
-    Deadline(context);
-    v1::GetWorldMeshRequest request;
-    request.set_building_id(id);
-    auto reader = stub->GetWorldMesh(&context, request);
-    v1::GetWorldMeshResponse message;
-    while (reader->Read(&message)) {
-      if (message.has_info()) out->world_mesh = message.info();
-      out->world_glb += message.data();
-    }
-    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(reader->Finish()));
-    if (out->world_glb.size() != out->world_mesh.size_bytes()) {
-      return absl::DataLossError(absl::StrCat("world mesh: got ", out->world_glb.size(), " bytes of ",
-                                              out->world_mesh.size_bytes()));
-    }
-  }
+  SITENAV_ASSIGN_OR_RETURN(WorldMeshDownload mesh,
+                           DownloadWorldMesh(*stub, id, absl::Seconds(absl::GetFlag(FLAGS_bim_timeout_s))));
+  out->world_glb = std::move(mesh.glb);
+  out->world_mesh = std::move(mesh.info);
   return result.already_existed();
 }
 
