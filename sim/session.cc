@@ -93,18 +93,19 @@ std::vector<double> StoreyFloorHeights(const WorldMesh& mesh) {
 }
 
 std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
-  std::map<uint32_t, VisibleInstance> seen;
+  // Instance ids are dense (1 .. instances of the mesh and its objects): a table, not a map lookup per
+  // pixel, since this runs on every frame that reports ground truth.
+  const uint32_t max_id =
+      images.instance_id.empty() ? 0 : *std::max_element(images.instance_id.begin(), images.instance_id.end());
+  std::vector<VisibleInstance> table(static_cast<size_t>(max_id) + 1);
   for (int y = 0; y < images.height_px; ++y) {
     for (int x = 0; x < images.width_px; ++x) {
       const size_t i = static_cast<size_t>(y) * images.width_px + x;
       const uint32_t id = images.instance_id[i];
       if (id == 0) continue;
-      auto [it, fresh] = seen.try_emplace(id);
-      VisibleInstance& v = it->second;
+      VisibleInstance& v = table[id];
       const float depth = images.depth_m[i];
-      if (fresh) {
-        v = {id, images.class_id[i], 0, x, y, x + 1, y + 1, depth};
-      }
+      if (v.pixel_count == 0) v = {id, images.class_id[i], 0, x, y, x + 1, y + 1, depth};
       ++v.pixel_count;
       v.x_min = std::min(v.x_min, x);
       v.y_min = std::min(v.y_min, y);
@@ -114,7 +115,9 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
     }
   }
   std::vector<VisibleInstance> out;
-  for (auto& [id, v] : seen) out.push_back(v);
+  for (const VisibleInstance& v : table) {
+    if (v.pixel_count > 0) out.push_back(v);
+  }
   return out;
 }
 
