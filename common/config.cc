@@ -31,7 +31,16 @@ bool IsSitenavFile(absl::string_view file) {
   // SITENAV_SOURCE_ROOT is the repository folder, defined by common/CMakeLists.txt. absl drops the
   // leading '/' of the file names it records, so compare without it.
   absl::string_view root = absl::StripPrefix(SITENAV_SOURCE_ROOT, "/");
-  return absl::StartsWith(absl::StripPrefix(file, "/"), root);
+  file = absl::StripPrefix(file, "/");
+  if (absl::StartsWith(file, root)) return true;
+  // Relocatable builds (ccache's base_dir) record paths relative to the build folder: "../common/x.cc".
+  if (!absl::StartsWith(file, "../")) return false;
+  while (absl::ConsumePrefix(&file, "../")) {
+  }
+  for (absl::string_view top : {"common/", "services/", "sim/", "tools/", "tests/"}) {
+    if (absl::StartsWith(file, top)) return true;
+  }
+  return false;
 }
 
 // Flags of SiteNav itself, as opposed to those absl and gRPC libraries register.

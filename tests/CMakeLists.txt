@@ -47,3 +47,8 @@ set_tests_properties(sim_cli_test PROPERTIES TIMEOUT 120 LABELS sim ENVIRONMENT 
 # sitenav vlm ask against sitenav-vlm's built-in baseline.
 add_test(NAME vlm_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vlm_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
 set_tests_properties(vlm_cli_test PROPERTIES TIMEOUT 120 LABELS vlm ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# sitenav-sim on a building fetched from sitenav-bim, both as real processes on loopback.
+sitenav_test(bim_sim_processes_test SOURCES bim_sim_processes_test.cc DEPS sitenav_test_support sitenav_proto sitenav_common)
+target_compile_definitions(bim_sim_processes_test PRIVATE
+                           SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
