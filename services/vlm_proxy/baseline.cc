@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <set>
+
+#include "absl/strings/ascii.h"
 
 #include "absl/strings/str_format.h"
 
@@ -31,7 +34,90 @@ double MeanDepthOfHalf(const DepthView& depth, bool left) {
   return n > 0 ? sum / n : 0.0;
 }
 
+// Lower case, '_' and '-' as spaces, surrounding spaces and a final plural 's' dropped.
+std::string ClassKey(std::string_view name) {
+  std::string key = absl::AsciiStrToLower(absl::StripAsciiWhitespace(std::string(name)));
+  std::replace_if(key.begin(), key.end(), [](char c) { return c == '_' || c == '-'; }, ' ');
+  if (key.size() > 1 && key.back() == 's') key.pop_back();
+  return key;
+}
+
 }  // namespace
+
+std::vector<uint32_t> MatchingClassIds(const std::vector<std::pair<uint32_t, std::string>>& classes,
+                                       std::string_view target) {
+  const std::string wanted = ClassKey(target);
+  std::vector<uint32_t> ids;
+  for (const auto& [id, name] : classes) {
+    if (id != 0 && !wanted.empty() && ClassKey(name) == wanted) ids.push_back(id);
+  }
+  return ids;
+}
+
+DetectTargetAnswer BaselineDetectTarget(const BaselineDetectInput& input) {
+  DetectTargetAnswer answer;
+  const LabelView& semantic = input.semantic;
+  const int w = semantic.width_px;
+  const int h = semantic.height_px;
+  if (w <= 0 || h <= 0 || semantic.labels.size() != static_cast<size_t>(w) * h || input.target_class_ids.empty()) {
+    return answer;
+  }
+  const LabelView* instance = input.instance && input.instance->width_px == w && input.instance->height_px == h &&
+                                      input.instance->labels.size() == semantic.labels.size()
+                                  ? &*input.instance
+                                  : nullptr;
+  const std::set<uint32_t> targets(input.target_class_ids.begin(), input.target_class_ids.end());
+  auto is_target = [&](size_t i) { return targets.count(semantic.labels[i]) > 0; };
+  auto group = [&](size_t i) { return instance != nullptr ? instance->labels[i] : 0u; };
+  const size_t min_pixels = std::max<size_t>(16, semantic.labels.size() / 5000);
+  const double sx = input.image_width_px > 0 ? static_cast<double>(input.image_width_px) / w : 1.0;
+  const double sy = input.image_height_px > 0 ? static_cast<double>(input.image_height_px) / h : 1.0;
+
+  // Connected regions (4-neighbours) of target pixels; with instance ids, of one instance each.
+  std::vector<bool> seen(semantic.labels.size(), false);
+  std::vector<std::pair<size_t, DetectedBox>> regions;  // pixel count, box
+  std::vector<size_t> stack;
+  for (size_t start = 0; start < semantic.labels.size(); ++start) {
+    if (seen[start] || !is_target(start)) continue;
+    seen[start] = true;
+    stack.assign(1, start);
+    size_t count = 0;
+    int x0 = w, y0 = h, x1 = -1, y1 = -1;
+    while (!stack.empty()) {
+      const size_t i = stack.back();
+      stack.pop_back();
+      ++count;
+      const int x = static_cast<int>(i % w);
+      const int y = static_cast<int>(i / w);
+      x0 = std::min(x0, x);
+      x1 = std::max(x1, x);
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
+      auto visit = [&](int nx, int ny) {
+        if (nx < 0 || ny < 0 || nx >= w || ny >= h) return;
+        const size_t j = static_cast<size_t>(ny) * w + nx;
+        if (seen[j] || !is_target(j) || group(j) != group(i)) return;
+        seen[j] = true;
+        stack.push_back(j);
+      };
+      visit(x - 1, y);
+      visit(x + 1, y);
+      visit(x, y - 1);
+      visit(x, y + 1);
+    }
+    if (count < min_pixels) continue;
+    DetectedBox box;
+    // Boxes are exclusive at the far edges (sitenav.v1.PixelBox).
+    box.box = PixelBox{static_cast<uint32_t>(std::floor(x0 * sx)), static_cast<uint32_t>(std::floor(y0 * sy)),
+                       static_cast<uint32_t>(std::ceil((x1 + 1) * sx)), static_cast<uint32_t>(std::ceil((y1 + 1) * sy))};
+    box.confidence = 1.0;
+    box.label = input.label;
+    regions.emplace_back(count, std::move(box));
+  }
+  std::stable_sort(regions.begin(), regions.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (auto& region : regions) answer.detections.push_back(std::move(region.second));
+  return answer;
+}
 
 double FreeDepthAhead(const DepthView& depth, double half_width_m, double offset_m) {
   if (depth.width_px <= 0 || depth.height_px <= 0 || depth.hfov_rad <= 0 ||

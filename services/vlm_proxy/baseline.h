@@ -9,11 +9,17 @@
 // by more than half a turn; else step forward while the depth ahead is clear for the body; when it is
 // not, turn toward the half of the view with more free space. Route tasks keep the planner's choice (candidate 0)
 // and leave sub-tasks to the planner's templates; traversability answers the conservative "rigid, fly";
-// relevance is 0. Pure functions, thread-safe.
+// relevance is 0. Detect target reads the frame's ground-truth semantics: one box per connected region
+// (per instance, when instance ids are given) of the target's classes; without semantics it finds
+// nothing. Pure functions, thread-safe.
 #ifndef SITENAV_SERVICES_VLM_PROXY_BASELINE_H_
 #define SITENAV_SERVICES_VLM_PROXY_BASELINE_H_
 
+#include <cstdint>
 #include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "Eigen/Core"
@@ -37,6 +43,34 @@ struct BaselineContext {
   // Body half-width kept clear when stepping forward.
   double body_radius_m = 0.3;
 };
+
+// A label image (semantic class ids or instance ids, 0 = none), row-major.
+struct LabelView {
+  int width_px = 0;
+  int height_px = 0;
+  std::vector<uint32_t> labels;
+};
+
+struct BaselineDetectInput {
+  LabelView semantic;
+  // Instance ids of the same pixels; separates touching instances of the target.
+  std::optional<LabelView> instance;
+  // Class ids that are the target (MatchingClassIds) and the name reported as the label.
+  std::vector<uint32_t> target_class_ids;
+  std::string label;
+  // Size of the image the boxes refer to; the semantic image's size when 0.
+  uint32_t image_width_px = 0;
+  uint32_t image_height_px = 0;
+};
+
+// Ids of the classes whose name is the target's, ignoring case, '_' / '-' against spaces, and a
+// plural 's' ("Fire_Extinguishers" matches "fire extinguisher").
+std::vector<uint32_t> MatchingClassIds(const std::vector<std::pair<uint32_t, std::string>>& classes,
+                                       std::string_view target);
+
+// Boxes around the target's pixels, largest first, with confidence 1 (ground truth); regions smaller
+// than 1/5000 of the image (at least 16 pixels) are dropped as slivers.
+DetectTargetAnswer BaselineDetectTarget(const BaselineDetectInput& input);
 
 DecideActionsAnswer BaselineDecideActions(const DecideActionsInput& input, const BaselineContext& context);
 

@@ -4,7 +4,7 @@
 
 int main(int argc, char** argv) {
   sitenav::ServiceRuntime runtime("vlm", argc, argv);
-  sitenav::vlm::VlmServiceImpl service(sitenav::vlm::VlmServiceOptions::FromFlags());
+  sitenav::vlm::VlmServiceImpl service(sitenav::vlm::VlmServiceOptions::FromFlags(), &runtime.metrics());
   runtime.AddService(&service);
   return runtime.Run([&service] { return service.Open(); });
 }

@@ -66,7 +66,8 @@ TEST(PromptTemplateTest, ErrorsNameTheLine) {
 TEST(PromptLibraryTest, ShippedTemplatesLoad) {
   absl::StatusOr<PromptLibrary> library = PromptLibrary::Load(DefaultPromptDir());
   ASSERT_TRUE(library.ok()) << library.status();
-  for (const char* id : {"decide_actions", "select_route", "write_route_text", "assess_traversability", "score_relevance"}) {
+  for (const char* id : {"decide_actions", "select_route", "write_route_text", "assess_traversability", "score_relevance",
+                         "detect_target"}) {
     absl::StatusOr<const PromptTemplate*> tmpl = library->Get(id);
     ASSERT_TRUE(tmpl.ok()) << id;
     EXPECT_EQ((*tmpl)->version(), "1");

@@ -1,6 +1,7 @@
 #include "services/vlm_proxy/tasks.h"
 
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <set>
 #include <utility>
@@ -67,9 +68,34 @@ absl::StatusOr<TaskCall> Run(ChatCompletionClient& client, const PromptLibrary& 
   call.template_id = prompt.template_id;
   call.template_version = prompt.version;
   call.rendered_prompt = absl::StrCat(prompt.system, "\n\n", prompt.user);
-  for (const std::string& image : images) {
-    call.image_sha256.push_back(Sha256Hex(image));
+  const bool hashed = options.image_sha256.size() == images.size();
+  for (size_t i = 0; i < images.size(); ++i) {
+    call.image_sha256.push_back(hashed ? options.image_sha256[i] : Sha256Hex(images[i]));
     absl::StrAppend(&call.rendered_prompt, "\n<image sha256=", call.image_sha256.back(), ">");
+  }
+
+  std::string cache_key;
+  if (options.cache != nullptr && options.cache->enabled()) {
+    auto optional = [](const auto& value) { return value ? absl::StrCat(*value) : std::string("unset"); };
+    const std::string schema_text = schema.dump();
+    const std::string temperature = optional(options.temperature);
+    const std::string max_tokens = optional(options.max_tokens);
+    const std::string seed = optional(options.seed);
+    cache_key = ResponseCache::Key({options.cache_scope, call.template_id, call.template_version, call.rendered_prompt,
+                                    schema_text, temperature, max_tokens, seed});
+    if (std::optional<CachedAnswer> hit = options.cache->Lookup(cache_key)) {
+      json value = json::parse(hit->parsed_json, nullptr, /*allow_exceptions=*/false);
+      if (value.is_object()) {
+        call.cache = CacheUse::kHit;
+        call.outcome = TaskOutcome::kOk;
+        call.parsed_json = std::move(hit->parsed_json);
+        call.raw_replies.push_back(std::move(hit->raw_reply));
+        *accepted = std::move(value);
+        call.latency = absl::Now() - call.start;
+        return call;
+      }
+    }
+    call.cache = CacheUse::kMiss;
   }
 
   ChatRequest request;
@@ -84,6 +110,7 @@ absl::StatusOr<TaskCall> Run(ChatCompletionClient& client, const PromptLibrary& 
     CallStats stats;
     absl::StatusOr<ChatReply> reply = client.Complete(request, &stats);
     call.attempts += stats.attempts;
+    call.retries += stats.attempts > 1 ? stats.attempts - 1 : 0;
     if (!reply.ok()) {
       // A request the client refuses to send is the caller's input, not the backend's fault.
       if (stats.failure == CallFailure::kInvalidRequest) return reply.status();
@@ -102,8 +129,11 @@ absl::StatusOr<TaskCall> Run(ChatCompletionClient& client, const PromptLibrary& 
       call.parsed_json = extracted.value.dump();
       call.extraction_fixes = std::move(extracted.fixes);
       *accepted = std::move(extracted.value);
+      // Only validated answers are kept: a fallback must not outlive the failure behind it.
+      if (!cache_key.empty()) options.cache->Insert(cache_key, {call.parsed_json, reply->text});
       break;
     }
+    call.rejections.push_back(rejected->cause);
     problems.push_back(absl::StrCat(round == 0 ? "reply" : "repaired reply", ": ", rejected->message));
     if (round == 0) {
       SITENAV_ASSIGN_OR_RETURN(RenderedPrompt ask, repair->Render(json{{"error", rejected->message}}));
@@ -189,7 +219,7 @@ void ApplyTraversabilityConsensus(double threshold, uint32_t min_frames, Travers
 
 absl::StatusOr<VlmTasks> VlmTasks::Create(ChatCompletionClient* client, const PromptLibrary* prompts) {
   for (std::string_view id : {kDecideActionsTemplate, kSelectRouteTemplate, kWriteRouteTextTemplate,
-                              kAssessTraversabilityTemplate, kScoreRelevanceTemplate}) {
+                              kAssessTraversabilityTemplate, kScoreRelevanceTemplate, kDetectTargetTemplate}) {
     SITENAV_ASSIGN_OR_RETURN(const PromptTemplate* tmpl, prompts->Get(id));
     if (tmpl->output_schema().is_null()) {
       return absl::NotFoundError(absl::StrCat("prompt template ", std::string(id), " in ", prompts->dir().string(),
@@ -407,6 +437,56 @@ absl::StatusOr<TaskResult<ScoreRelevanceAnswer>> VlmTasks::ScoreRelevance(const 
   if (result.call.outcome == TaskOutcome::kFallback) return result;
   result.answer.score = accepted["score"].get<double>();
   result.answer.reason = accepted.value("reason", "");
+  return result;
+}
+
+absl::StatusOr<TaskResult<DetectTargetAnswer>> VlmTasks::DetectTarget(const DetectTargetInput& input,
+                                                                      const TaskCallOptions& options) const {
+  if (input.image_jpeg.empty()) return absl::InvalidArgumentError("detect target needs an image");
+  if (input.width_px == 0 || input.height_px == 0) {
+    return absl::InvalidArgumentError("detect target needs the image's width and height");
+  }
+  if (input.target.empty()) return absl::InvalidArgumentError("detect target needs a target");
+  if (!(input.min_confidence >= 0 && input.min_confidence <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("min_confidence ", input.min_confidence, " is not in [0, 1]"));
+  }
+  // Boxes travel normalised to 0-1000 (what Qwen-VL and Gemini models emit natively); pixels here.
+  json context = {{"target", input.target}, {"width_px", input.width_px}, {"height_px", input.height_px}};
+  DomainCheck check = [](const json& answer) -> std::optional<Rejection> {
+    const json& detections = answer["detections"];
+    for (size_t i = 0; i < detections.size(); ++i) {
+      const json& box = detections[i]["box_2d"];
+      if (box[0].get<int64_t>() >= box[2].get<int64_t>() || box[1].get<int64_t>() >= box[3].get<int64_t>()) {
+        return Rejection{FallbackCause::kValidationFailed,
+                         absl::StrCat("detections[", i, "].box_2d: [", box[0].get<int64_t>(), ", ", box[1].get<int64_t>(),
+                                      ", ", box[2].get<int64_t>(), ", ", box[3].get<int64_t>(),
+                                      "] is not [x_min, y_min, x_max, y_max] with x_min < x_max and y_min < y_max")};
+      }
+    }
+    return std::nullopt;
+  };
+  SITENAV_ASSIGN_OR_RETURN(const PromptTemplate* tmpl, prompts_->Get(kDetectTargetTemplate));
+  json accepted;
+  TaskResult<DetectTargetAnswer> result;
+  SITENAV_ASSIGN_OR_RETURN(result.call, Run(*client_, *prompts_, kDetectTargetTemplate, context, tmpl->output_schema(),
+                                            {input.image_jpeg}, options, check, &accepted));
+  if (result.call.outcome == TaskOutcome::kFallback) return result;
+  auto pixels = [](int64_t normalised, uint32_t size) {
+    return static_cast<uint32_t>(std::lround(static_cast<double>(normalised) * size / 1000.0));
+  };
+  for (const json& detection : accepted["detections"]) {
+    const double confidence = detection["confidence"].get<double>();
+    if (confidence < input.min_confidence) continue;
+    const json& box = detection["box_2d"];
+    DetectedBox out;
+    out.box = PixelBox{pixels(box[0].get<int64_t>(), input.width_px), pixels(box[1].get<int64_t>(), input.height_px),
+                       pixels(box[2].get<int64_t>(), input.width_px), pixels(box[3].get<int64_t>(), input.height_px)};
+    out.confidence = confidence;
+    out.label = detection.value("label", input.target);
+    result.answer.detections.push_back(std::move(out));
+  }
+  std::stable_sort(result.answer.detections.begin(), result.answer.detections.end(),
+                   [](const DetectedBox& a, const DetectedBox& b) { return a.confidence > b.confidence; });
   return result;
 }
 

@@ -14,7 +14,9 @@
 // any step, one repair re-ask is sent carrying the error; when that fails too, or the backend fails (after
 // the client's own retries), the task's safe fallback answer is returned with the reason. The result is
 // then an OK status: only invalid input (INVALID_ARGUMENT) or a broken template folder (NOT_FOUND,
-// INVALID_ARGUMENT) are errors.
+// INVALID_ARGUMENT) are errors. With TaskCallOptions::cache set, a validated answer is stored under the
+// call's content (cache scope, template and version, rendered prompt with the image hashes, schema,
+// sampling parameters) and a repeat of that content is answered from it without asking the model.
 //
 // Thread-safe when the client is (OpenAiClient is); the client and the library must outlive VlmTasks.
 #ifndef SITENAV_SERVICES_VLM_PROXY_TASKS_H_
@@ -30,6 +32,7 @@
 #include "absl/time/time.h"
 #include "services/vlm_proxy/openai_client.h"
 #include "services/vlm_proxy/prompts.h"
+#include "services/vlm_proxy/response_cache.h"
 
 namespace sitenav::vlm {
 
@@ -56,6 +59,13 @@ enum class FallbackCause {
 };
 std::string_view FallbackCauseName(FallbackCause cause);
 
+// Whether a call's answer came from the response cache.
+enum class CacheUse {
+  kNotUsed,  // no cache for this call (policy, temperature, or none configured)
+  kHit,      // answered from the cache; no model was asked
+  kMiss,     // looked up, not found; a validated answer was stored
+};
+
 // The record of one task call (sitenav.v1.VlmCallInfo's content).
 struct TaskCall {
   TaskOutcome outcome = TaskOutcome::kFallback;
@@ -79,6 +89,12 @@ struct TaskCall {
   uint32_t completion_tokens = 0;
   // HTTP attempts, client retries and the repair re-ask included.
   uint32_t attempts = 0;
+  // HTTP attempts beyond the first of each ask (the client's retries on 429, 5xx, transport errors).
+  uint32_t retries = 0;
+  // Why each rejected reply was rejected, in order (kParseError, kSchemaInvalid, kInvalidChoice,
+  // kValidationFailed): the first reply's, then the repaired reply's.
+  std::vector<FallbackCause> rejections;
+  CacheUse cache = CacheUse::kNotUsed;
   absl::Time start;
   absl::Duration latency;
 };
@@ -97,6 +113,15 @@ struct TaskCallOptions {
   std::optional<uint64_t> seed;
   // Covers the first ask and the repair re-ask.
   absl::Time deadline = absl::InfiniteFuture();
+  // Response cache to read and write; null = none. Not owned. Whether a call may use it (CachePolicy,
+  // temperature) is the caller's decision.
+  ResponseCache* cache = nullptr;
+  // What else decides the answer besides the prompt, images and sampling (backend name, endpoint,
+  // model); part of the cache key.
+  std::string cache_scope;
+  // SHA-256 (hex) of the call's images in prompt order, when the caller has them already; otherwise
+  // (or when the count differs) they are computed here.
+  std::vector<std::string> image_sha256;
 };
 
 // A scene-specific navigation instruction (seed 000), e.g. {"doorway", "Align the door centre first."}.
@@ -248,12 +273,37 @@ struct ScoreRelevanceAnswer {
   std::string reason;
 };
 
+// ---- detection (the VLM as object detector, seed 001 pipeline) ----
+
+struct DetectTargetInput {
+  std::string image_jpeg;
+  // Size of the image, in pixels (boxes come back in these pixels). Both required.
+  uint32_t width_px = 0;
+  uint32_t height_px = 0;
+  // Target category, e.g. "bricks pile".
+  std::string target;
+  // Detections below this confidence are dropped (seed 001: 0.4 for non-COCO categories), in [0, 1].
+  double min_confidence = 0.4;
+};
+
+struct DetectedBox {
+  PixelBox box;
+  double confidence = 0;  // in [0, 1]
+  std::string label;
+};
+
+struct DetectTargetAnswer {
+  // Highest confidence first; empty when nothing was found, and on fallback.
+  std::vector<DetectedBox> detections;
+};
+
 // Template ids the tasks use; a prompt folder must hold all of them.
 inline constexpr std::string_view kDecideActionsTemplate = "decide_actions";
 inline constexpr std::string_view kSelectRouteTemplate = "select_route";
 inline constexpr std::string_view kWriteRouteTextTemplate = "write_route_text";
 inline constexpr std::string_view kAssessTraversabilityTemplate = "assess_traversability";
 inline constexpr std::string_view kScoreRelevanceTemplate = "score_relevance";
+inline constexpr std::string_view kDetectTargetTemplate = "detect_target";
 inline constexpr std::string_view kRepairTemplate = "repair";
 
 class VlmTasks {
@@ -272,6 +322,8 @@ class VlmTasks {
                                                                         const TaskCallOptions& options) const;
   absl::StatusOr<TaskResult<ScoreRelevanceAnswer>> ScoreRelevance(const ScoreRelevanceInput& input,
                                                                   const TaskCallOptions& options) const;
+  absl::StatusOr<TaskResult<DetectTargetAnswer>> DetectTarget(const DetectTargetInput& input,
+                                                              const TaskCallOptions& options) const;
 
  private:
   VlmTasks(ChatCompletionClient* client, const PromptLibrary* prompts) : client_(client), prompts_(prompts) {}

@@ -217,7 +217,7 @@ TEST_F(VlmServiceTest, WithoutAnEndpointTheBaselineAnswersAndSaysSo) {
       EXPECT_EQ(t.components_size(), 5) << "seed 000's five components";
     }
   }
-  EXPECT_EQ(tasks, 5);
+  EXPECT_EQ(tasks, 6) << "one template per task, detect_target included";
 }
 
 }  // namespace

@@ -1,14 +1,21 @@
-// sitenav vlm ask: one task call to the VLM proxy, from the shell.
+// sitenav vlm: the VLM proxy from the shell.
 //
-//   sitenav vlm ask --task=decide-actions --frames=DIR --subtask="Walk to door D103" [--goal=x,y]
-//       [--server=vlm|HOST:PORT] [--backend=NAME]
-//   sitenav vlm ask --task=assess-traversability --frames=DIR
+//   sitenav vlm ask --task decide-actions --frames DIR --subtask "Walk to door D103" [--goal=x,y]
+//       [--backend baseline|openai|replay|NAME] [--server=vlm|HOST:PORT]
+//   sitenav vlm ask --task assess-traversability --frames DIR
+//   sitenav vlm ask --task detect-target --frames DIR --target "fire extinguisher"   (the last frame)
+//   sitenav vlm backends                 the configured backends, breaker states and counters
+//   sitenav vlm calls [--task=...]       the recent calls, newest first
 //
-// Frames are the PNG/JPEG files of DIR in name order (oldest first). The answer is printed as the
+// Frames are the PNG/JPEG files of DIR in name order (oldest first). --backend names a backend of the
+// service: "baseline" (always there), "openai" (--vlm_base_url set), "replay" (--vlm_replay_trace set),
+// or one stored with PutVlmBackend; empty = the service's default. Answers are printed as the
 // response's JSON (proto field names), call record included.
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 
 #include "absl/flags/declare.h"
 #include "absl/flags/flag.h"
@@ -24,11 +31,15 @@
 #include "sitenav/v1/vlm.grpc.pb.h"
 #include "tools/sitenav/commands.h"
 
-ABSL_FLAG(std::string, task, "decide-actions", "vlm ask: decide-actions or assess-traversability");
+ABSL_FLAG(std::string, task, "",
+          "vlm ask: decide-actions (empty), assess-traversability or detect-target; vlm calls: only this task "
+          "(empty = all)");
 ABSL_FLAG(std::string, frames, "", "vlm ask: folder of the frames (PNG or JPEG files, in name order)");
 ABSL_FLAG(std::string, subtask, "", "vlm ask: the current sub-task (decide-actions)");
 ABSL_FLAG(std::string, goal, "", "vlm ask: the sub-task goal x,y in the robot's body frame, metres (for the baseline)");
-ABSL_FLAG(std::string, backend, "", "vlm ask: backend name; empty = the service's default");
+ABSL_FLAG(std::string, backend, "",
+          "vlm ask: baseline, openai, replay or another configured backend name; empty = the service's default");
+ABSL_FLAG(std::string, target, "", "vlm ask: the target category (detect-target), e.g. \"fire extinguisher\"");
 ABSL_FLAG(double, vlm_timeout_s, 120, "vlm ask: deadline of the call, in seconds (models take seconds)");
 ABSL_DECLARE_FLAG(std::string, server);
 
@@ -60,20 +71,29 @@ absl::StatusOr<std::vector<v1::Image>> ReadFrames(const std::string& dir) {
   return frames;
 }
 
-absl::Status Ask() {
+absl::StatusOr<std::unique_ptr<v1::VlmService::Stub>> Stub() {
   std::vector<Target> targets;
   const std::string server = absl::GetFlag(FLAGS_server).empty() ? "vlm" : absl::GetFlag(FLAGS_server);
   if (!ResolveTargets({server}, &targets)) return absl::InvalidArgumentError("--server: bad target");
   SITENAV_ASSIGN_OR_RETURN(auto channel, NewChannel(targets[0].address));
-  auto stub = v1::VlmService::NewStub(channel);
-  SITENAV_ASSIGN_OR_RETURN(std::vector<v1::Image> frames, ReadFrames(absl::GetFlag(FLAGS_frames)));
-  grpc::ClientContext context;
-  SetDeadline(context, absl::Seconds(absl::GetFlag(FLAGS_vlm_timeout_s)));
+  return v1::VlmService::NewStub(channel);
+}
+
+void Print(const google::protobuf::Message& message) {
   google::protobuf::util::JsonPrintOptions json;
   json.add_whitespace = true;
   json.preserve_proto_field_names = true;
   std::string out;
-  const std::string task = absl::GetFlag(FLAGS_task);
+  (void)google::protobuf::util::MessageToJsonString(message, &out, json);
+  std::printf("%s\n", out.c_str());
+}
+
+absl::Status Ask() {
+  SITENAV_ASSIGN_OR_RETURN(auto stub, Stub());
+  SITENAV_ASSIGN_OR_RETURN(std::vector<v1::Image> frames, ReadFrames(absl::GetFlag(FLAGS_frames)));
+  grpc::ClientContext context;
+  SetDeadline(context, absl::Seconds(absl::GetFlag(FLAGS_vlm_timeout_s)));
+  const std::string task = absl::GetFlag(FLAGS_task).empty() ? "decide-actions" : absl::GetFlag(FLAGS_task);
   if (task == "decide-actions") {
     v1::DecideActionsRequest request;
     for (v1::Image& frame : frames) *request.add_frames() = std::move(frame);
@@ -91,31 +111,74 @@ absl::Status Ask() {
     }
     v1::DecideActionsResponse response;
     SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->DecideActions(&context, request, &response)));
-    (void)google::protobuf::util::MessageToJsonString(response, &out, json);
+    Print(response);
   } else if (task == "assess-traversability") {
     v1::AssessTraversabilityRequest request;
     for (v1::Image& frame : frames) *request.add_frames() = std::move(frame);
     request.mutable_options()->set_backend(absl::GetFlag(FLAGS_backend));
     v1::AssessTraversabilityResponse response;
     SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->AssessTraversability(&context, request, &response)));
-    (void)google::protobuf::util::MessageToJsonString(response, &out, json);
+    Print(response);
+  } else if (task == "detect-target") {
+    if (absl::GetFlag(FLAGS_target).empty()) return absl::InvalidArgumentError("--target: required for detect-target");
+    v1::DetectTargetRequest request;
+    *request.mutable_image() = std::move(frames.back());
+    request.set_target(absl::GetFlag(FLAGS_target));
+    request.mutable_options()->set_backend(absl::GetFlag(FLAGS_backend));
+    v1::DetectTargetResponse response;
+    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->DetectTarget(&context, request, &response)));
+    Print(response);
   } else {
-    return absl::InvalidArgumentError(absl::StrCat("--task: '", task, "' is not decide-actions or assess-traversability"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("--task: '", task, "' is not decide-actions, assess-traversability or detect-target"));
   }
-  std::printf("%s\n", out.c_str());
+  return absl::OkStatus();
+}
+
+absl::Status Backends() {
+  SITENAV_ASSIGN_OR_RETURN(auto stub, Stub());
+  grpc::ClientContext context;
+  SetDeadline(context, absl::Seconds(10));
+  v1::ListVlmBackendsResponse response;
+  SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->ListVlmBackends(&context, {}, &response)));
+  Print(response);
+  return absl::OkStatus();
+}
+
+absl::Status Calls() {
+  SITENAV_ASSIGN_OR_RETURN(auto stub, Stub());
+  v1::ListVlmCallsRequest request;
+  const std::string task = absl::GetFlag(FLAGS_task);
+  // The CLI's task names are the proto's: decide-actions -> VLM_TASK_DECIDE_ACTIONS.
+  std::string name = absl::StrCat("VLM_TASK_", task);
+  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return c == '-' ? '_' : std::toupper(c); });
+  v1::VlmTask parsed = v1::VLM_TASK_UNSPECIFIED;
+  if (!task.empty() && !v1::VlmTask_Parse(name, &parsed)) {
+    return absl::InvalidArgumentError(absl::StrCat("--task: '", task, "' is not a VLM task"));
+  }
+  request.set_task(parsed);
+  grpc::ClientContext context;
+  SetDeadline(context, absl::Seconds(10));
+  v1::ListVlmCallsResponse response;
+  SITENAV_RETURN_IF_ERROR(FromGrpcStatus(stub->ListVlmCalls(&context, request, &response)));
+  Print(response);
   return absl::OkStatus();
 }
 
 }  // namespace
 
 int RunVlm(const std::vector<std::string>& args) {
-  if (args.size() != 1 || args[0] != "ask") {
+  const std::string command = args.size() == 1 ? args[0] : "";
+  if (command != "ask" && command != "backends" && command != "calls") {
     std::fprintf(stderr,
-                 "usage: sitenav vlm ask --task=decide-actions|assess-traversability --frames=DIR [--subtask=TEXT]\n"
-                 "       [--goal=x,y] [--server=vlm|HOST:PORT] [--backend=NAME]\n");
+                 "usage: sitenav vlm ask --task decide-actions|assess-traversability|detect-target --frames DIR\n"
+                 "           [--subtask TEXT] [--goal x,y] [--target TEXT] [--backend baseline|openai|replay|NAME]\n"
+                 "           [--server vlm|HOST:PORT]\n"
+                 "       sitenav vlm backends [--server ...]\n"
+                 "       sitenav vlm calls [--task decide-actions|...] [--server ...]\n");
     return 2;
   }
-  absl::Status status = Ask();
+  absl::Status status = command == "ask" ? Ask() : command == "backends" ? Backends() : Calls();
   if (!status.ok()) {
     std::fprintf(stderr, "sitenav vlm: %s\n", status.ToString().c_str());
     return 1;
