@@ -1,0 +1,153 @@
+#include "services/mapping/floor_map.h"
+
+#include <cmath>
+
+#include "gtest/gtest.h"
+#include "services/mapping/map_session.h"
+#include "services/mapping/testing/depth_frames.h"
+#include "sim/testing/scenes.h"
+
+namespace sitenav::mapping {
+namespace {
+
+using sim::testing::AddBlock;
+using sim::testing::FloorMesh;
+using sim::testing::kWall;
+using testing::CameraAt;
+using testing::RenderDepth;
+
+constexpr double kRes = 0.05;
+
+TEST(CellGridTest, GrowsAndKeepsWhatWasWritten) {
+  CellGrid<uint8_t> grid(0);
+  *grid.Mutable(3, 4) = 7;
+  *grid.Mutable(-500, 900) = 9;  // far away: reallocates
+  EXPECT_EQ(grid.Get(3, 4), 7);
+  EXPECT_EQ(grid.Get(-500, 900), 9);
+  EXPECT_EQ(grid.Get(0, 0), 0);
+  EXPECT_EQ(grid.bounds().i_min, -500);
+  EXPECT_EQ(grid.bounds().j_max, 900);
+  const Raster<uint8_t> crop = grid.Crop(CellBox{2, 3, 4, 5});
+  EXPECT_EQ(crop.at(3, 4), 7);
+  // Row 0 is the northernmost row.
+  EXPECT_EQ(crop.Index(2, 5), 0u);
+  EXPECT_EQ(grid.Mutable(100000, 100000), nullptr);  // beyond kMaxGridCells
+}
+
+TEST(InflationTest, FollowsNav2Costs) {
+  Raster<uint8_t> costs(CellBox{0, 0, 40, 0}, kFreeCost);
+  costs.at(0, 0) = kLethalCost;
+  costs.at(40, 0) = kUnknownCost;
+  InflateCosts(0.2, 3.0, kRes, &costs);
+  EXPECT_EQ(costs.at(0, 0), kLethalCost);
+  EXPECT_EQ(costs.at(4, 0), kInscribedCost);  // 0.20 m
+  EXPECT_LT(costs.at(5, 0), kInscribedCost);  // 0.25 m
+  for (int i : {5, 10, 20}) {
+    const double d = i * kRes;
+    EXPECT_NEAR(costs.at(i, 0), 252 * std::exp(-3.0 * (d - 0.2)), 0.5) << i;
+  }
+  EXPECT_EQ(costs.at(40, 0), kUnknownCost);
+}
+
+TEST(ProjectionTest, HeightBandIsIndependentOfThe3dFilter) {
+  // A shelf hanging between 1.0 and 1.2 m: an obstacle for a band that reaches it, not for 0.1-0.8 m.
+  WorldMesh mesh = FloorMesh();
+  AddBlock(&mesh, {1.5f, -0.5f, 1.0f}, {2.0f, 0.5f, 1.2f}, kWall);
+  MapSession session(MapConfig{});
+  DepthFilter filter;
+  filter.height_filter = HeightBand{-0.5, 3.0};
+  for (double pitch : {0.0, 0.3}) {
+    ASSERT_TRUE(session.Integrate(RenderDepth(mesh, CameraAt({0, 0}, 1.1, 0.0, pitch)).ToScan(filter), 0.0, 0.0,
+                                  std::nullopt).ok());
+  }
+  FloorRegion region;
+  region.crop = Eigen::AlignedBox2d(Eigen::Vector2d(0, -1), Eigen::Vector2d(3, 1));
+  auto low = session.OccupancyGrid(region, HeightBand{0.1, 0.8}, 0, 3, false);
+  auto high = session.OccupancyGrid(region, HeightBand{0.9, 1.3}, 0, 3, true);
+  ASSERT_TRUE(low.ok() && high.ok());
+  const int i = CellOf(1.525, kRes), j = CellOf(0.0, kRes);
+  EXPECT_EQ(high->costs.at(i, j), kLethalCost);
+  EXPECT_NEAR(high->top_height_m.at(i, j), 1.2, kRes + 1e-6);
+  EXPECT_NE(low->costs.at(i, j), kLethalCost);
+  // Below the shelf the camera saw free air in the low band.
+  EXPECT_EQ(low->costs.at(CellOf(1.2, kRes), j), kFreeCost);
+}
+
+// A closed 6 m x 6 m room seen from one end: the FOV covers part of it, so the explored area ends on the
+// FOV's edges, which is where the frontiers must be; the walls bound everything.
+TEST(FrontierTest, HalfExploredRoomHasFrontiersOnTheBoundaryAndNoneInWalls) {
+  WorldMesh mesh = FloorMesh();
+  struct Wall {
+    Eigen::Vector3f lo, hi;
+  };
+  const Wall walls[] = {{{-3.2f, -3.2f, 0}, {3.2f, -3.0f, 2.5f}},
+                        {{-3.2f, 3.0f, 0}, {3.2f, 3.2f, 2.5f}},
+                        {{-3.2f, -3.0f, 0}, {-3.0f, 3.0f, 2.5f}},
+                        {{3.0f, -3.0f, 0}, {3.2f, 3.0f, 2.5f}}};
+  for (const Wall& w : walls) AddBlock(&mesh, w.lo, w.hi, kWall);
+  const double hfov = 79.0 * M_PI / 180.0;
+  const Eigen::Vector2d camera(-1.0, -0.5);  // every ray of the cone meets a wall within 5 m
+  const double yaw = 0.3;
+  MapConfig config;
+  config.min_frontier_cells = 3;
+  MapSession session(config);
+  DepthFilter filter;
+  filter.max_range_m = 5.0;
+  const Scan scan = RenderDepth(mesh, CameraAt(camera, 0.88, yaw, 0.0), 640, 480, hfov, 5.0).ToScan(filter);
+  auto result = session.Integrate(scan, 0.0, 0.0, std::nullopt);
+  ASSERT_TRUE(result.ok());
+  EXPECT_GT(result->explored_area_m2, 4.0);
+  EXPECT_LT(result->explored_area_m2, 36.0 * 0.6);
+
+  FrontierQuery query;
+  query.robot_position = Eigen::Vector3d(camera.x(), camera.y(), 0);
+  auto frontiers = session.Frontiers(query);
+  ASSERT_TRUE(frontiers.ok());
+  ASSERT_FALSE(frontiers->empty());
+  auto explored = session.ExploredArea(FloorRegion{});
+  ASSERT_TRUE(explored.ok());
+  size_t cells = 0, on_fov_edge = 0;
+  for (const Frontier& f : *frontiers) {
+    EXPECT_GE(f.cell_count, 3u);
+    bool midpoint_in_cluster = false;
+    for (const Eigen::Vector2d& c : f.cells) {
+      ++cells;
+      // Inside the room, off the walls (the true geometry).
+      EXPECT_LT(std::fabs(c.x()), 3.0) << c.transpose();
+      EXPECT_LT(std::fabs(c.y()), 3.0) << c.transpose();
+      // On the boundary: explored, with an unexplored 4-neighbour.
+      const int i = CellOf(c.x(), kRes), j = CellOf(c.y(), kRes);
+      EXPECT_TRUE(explored->at(i, j));
+      EXPECT_TRUE(!explored->at(i + 1, j) || !explored->at(i - 1, j) || !explored->at(i, j + 1) ||
+                  !explored->at(i, j - 1));
+      // ... which for this view is one of the FOV's two edge rays.
+      const Eigen::Vector2d d = c - camera;
+      const double theta = std::remainder(std::atan2(d.y(), d.x()) - yaw, 2 * M_PI);
+      if (std::fabs(std::fabs(theta) - hfov / 2) < 0.06 || d.norm() < 0.3) ++on_fov_edge;
+      midpoint_in_cluster |= (c - f.midpoint.head<2>()).norm() < 1e-9;
+    }
+    EXPECT_TRUE(midpoint_in_cluster);
+  }
+  EXPECT_GE(on_fov_edge, cells * 9 / 10);
+  // Both edges of the cone leave a frontier.
+  EXPECT_GE(frontiers->size(), 2u);
+  // Sorted nearest first without a value.
+  for (size_t k = 1; k < frontiers->size(); ++k) EXPECT_LE((*frontiers)[k - 1].distance_m, (*frontiers)[k].distance_m);
+}
+
+TEST(FrontierTest, SmallClustersAreDropped) {
+  Raster<uint8_t> costs(CellBox{0, 0, 20, 20}, kFreeCost);
+  Raster<uint8_t> explored(CellBox{0, 0, 20, 20}, 0);
+  // A 10-cell explored strip: frontier all around it; and a single explored cell.
+  for (int i = 2; i < 12; ++i) explored.at(i, 5) = 1;
+  explored.at(18, 18) = 1;
+  EXPECT_EQ(FindFrontiers(costs, explored, 5).size(), 1u);
+  EXPECT_EQ(FindFrontiers(costs, explored, 1).size(), 2u);
+  // Next to walls only: no frontier.
+  for (int i = 1; i <= 12; ++i) costs.at(i, 4) = costs.at(i, 6) = kLethalCost;
+  costs.at(1, 5) = costs.at(12, 5) = kLethalCost;
+  EXPECT_EQ(FindFrontiers(costs, explored, 5).size(), 0u);
+}
+
+}  // namespace
+}  // namespace sitenav::mapping
