@@ -171,5 +171,22 @@ TEST(SampleBuildingTopologyTest, HasTheSeedsStatisticsAndIsConnected) {
   for (int space : b.graph.column_space) EXPECT_GE(space, 0);
 }
 
+// The sample building numbers its rooms as a site does ("105" on the ground floor): codes keep those
+// numbers, so "H105" is the east corridor of floor 1 and "H205" the one above it (seed 000 figure 4c).
+TEST(SampleBuildingTopologyTest, CodesKeepTheRoomNumbers) {
+  Loaded b = Load(SITENAV_SAMPLE_BUILDING);
+  std::map<std::string, std::string> long_names;
+  for (size_t i = 0; i < b.model.spaces.size(); ++i) {
+    const Space& space = b.model.spaces[i];
+    const std::string& code = b.graph.space_codes[i];
+    EXPECT_EQ(code.substr(1), space.id.name) << space.id.long_name;
+    EXPECT_EQ(code[0], SpaceKindLetter(b.graph.space_kinds[i])) << code;
+    long_names[code] = space.id.long_name;
+  }
+  EXPECT_EQ(long_names["H105"], "Corridor East");
+  EXPECT_EQ(long_names["H205"], "Corridor East");
+  EXPECT_EQ(long_names["R230"], "Lecture Hall");
+}
+
 }  // namespace
 }  // namespace sitenav::bim

@@ -9,6 +9,7 @@
 #include <set>
 #include <tuple>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "Eigen/Eigenvalues"
 #include "absl/strings/str_format.h"
@@ -166,9 +167,22 @@ bool FarSideOutside(const BuildingModel& model, const Opening& opening, int foun
 // Floor number of a storey in codes: storeys are sorted by elevation, the lowest is floor 1.
 int FloorNumber(int storey) { return storey < 0 ? 0 : storey + 1; }
 
-// Type-Floor-ID codes: per floor, in a deterministic order (by position, then STEP id).
+// The room number a name gives on `floor` ("105" on floor 1 -> 5), or 0 when the name is no room number
+// of that floor: the floor number followed by two digits, not 00.
+int RoomNumber(const std::string& name, int floor) {
+  const std::string prefix = std::to_string(floor);
+  if (floor < 1 || name.size() != prefix.size() + 2 || name.compare(0, prefix.size(), prefix) != 0) return 0;
+  const char a = name[prefix.size()], b = name[prefix.size() + 1];
+  if (!absl::ascii_isdigit(a) || !absl::ascii_isdigit(b)) return 0;
+  return (a - '0') * 10 + (b - '0');
+}
+
+// Type-Floor-ID codes: per floor, in a deterministic order (by position, then STEP id). Items whose name
+// is a room number of their floor ("105", as Revit and ArchiCAD write room numbers) keep that number
+// (H105) when no other item of the floor claims it; the others take the free numbers in order.
 std::vector<std::string> Codes(const std::vector<char>& letters, const std::vector<int>& storeys,
-                               const std::vector<Eigen::Vector2d>& positions, const std::vector<uint64_t>& step_ids) {
+                               const std::vector<Eigen::Vector2d>& positions, const std::vector<uint64_t>& step_ids,
+                               const std::vector<std::string>& names = {}) {
   const size_t n = letters.size();
   std::vector<size_t> order(n);
   for (size_t i = 0; i < n; ++i) order[i] = i;
@@ -177,12 +191,29 @@ std::vector<std::string> Codes(const std::vector<char>& letters, const std::vect
                            step_ids[i]);
   };
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return key(a) < key(b); });
+  // Room numbers claimed exactly once on their floor.
+  std::vector<int> room(n, 0);
+  std::map<std::pair<int, int>, int> claims;
+  for (size_t i = 0; i < names.size() && i < n; ++i) {
+    room[i] = RoomNumber(names[i], FloorNumber(storeys[i]));
+    if (room[i] > 0) ++claims[{FloorNumber(storeys[i]), room[i]}];
+  }
+  std::map<int, std::set<int>> taken;  // floor -> numbers
+  for (size_t i = 0; i < n; ++i) {
+    if (room[i] > 0 && claims[{FloorNumber(storeys[i]), room[i]}] != 1) room[i] = 0;
+    if (room[i] > 0) taken[FloorNumber(storeys[i])].insert(room[i]);
+  }
   std::vector<std::string> codes(n);
   std::map<int, int> next_on_floor;
   std::set<std::string> used;
   for (size_t i : order) {
-    int floor = FloorNumber(storeys[i]);
-    int index = ++next_on_floor[floor];
+    const int floor = FloorNumber(storeys[i]);
+    int index = room[i];
+    if (index == 0) {
+      do {
+        index = ++next_on_floor[floor];
+      } while (taken[floor].count(index));
+    }
     std::string code = absl::StrFormat("%c%d%02d", letters[i], floor, index);
     // Floors past 9 with 100+ items could collide ("1105" = floor 1 #105 = floor 11 #05): disambiguate.
     while (used.count(code)) code += "'";
@@ -467,6 +498,7 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
   std::vector<int> storeys;
   std::vector<Eigen::Vector2d> positions;
   std::vector<uint64_t> step_ids;
+  std::vector<std::string> names;
   for (int i = 0; i < space_count; ++i) {
     KindReason reason = KindReason::kStairOverlap;
     SpaceKind kind = stair_spaces.count(i) ? SpaceKind::kStaircase : ClassifySpace(model, i, door_count[i], &reason);
@@ -477,8 +509,9 @@ SceneGraph BuildSceneGraph(const BuildingModel& model) {
     positions.push_back(model.spaces[i].solid.has_geometry ? InteriorPoint(model.spaces[i].solid.footprint)
                                                            : Eigen::Vector2d::Zero());
     step_ids.push_back(model.spaces[i].id.step_id);
+    names.push_back(model.spaces[i].id.name);
   }
-  graph.space_codes = Codes(letters, storeys, positions, step_ids);
+  graph.space_codes = Codes(letters, storeys, positions, step_ids, names);
 
   auto opening_codes = [](const std::vector<Opening>& openings, char letter) {
     std::vector<char> l(openings.size(), letter);

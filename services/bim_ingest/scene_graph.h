@@ -9,7 +9,8 @@
 //
 // Door -> spaces comes from IfcRelSpaceBoundary where the file has it and from geometry otherwise:
 // points probed on both sides of the host wall through the opening, tested against the footprints of
-// the spaces on the door's storey. Codes are deterministic for a given file and unique.
+// the spaces on the door's storey. Codes are deterministic for a given file and unique; a space named with a room number of its floor
+// ("105") keeps that number ("H105").
 #ifndef SITENAV_SERVICES_BIM_INGEST_SCENE_GRAPH_H_
 #define SITENAV_SERVICES_BIM_INGEST_SCENE_GRAPH_H_
 
