@@ -1,5 +1,8 @@
 #include "common/bim_client.h"
 
+#include <algorithm>
+#include <utility>
+
 #include "absl/strings/str_cat.h"
 #include "common/client.h"
 #include "common/sha256.h"
@@ -35,6 +38,31 @@ absl::StatusOr<WorldMeshDownload> DownloadWorldMesh(v1::BimService::StubInterfac
                                             " of ", out.info.size_bytes(), " bytes)"));
   }
   return out;
+}
+
+absl::StatusOr<v1::IngestResult> UploadIfc(v1::BimService::StubInterface& stub, std::string_view bytes,
+                                           const std::string& file_name, const v1::IngestOptions& options,
+                                           size_t chunk_bytes, absl::Duration timeout) {
+  if (chunk_bytes == 0 || chunk_bytes > (size_t{4} << 20)) {
+    return absl::InvalidArgumentError(absl::StrCat("chunk size ", chunk_bytes, " outside [1, 4 MiB]"));
+  }
+  grpc::ClientContext context;
+  SetDeadline(context, timeout);
+  v1::UploadIfcResponse uploaded;
+  auto writer = stub.UploadIfc(&context, &uploaded);
+  v1::IfcChunk message;
+  message.mutable_header()->mutable_file()->set_file_name(file_name);
+  message.mutable_header()->mutable_file()->set_size_bytes(bytes.size());
+  *message.mutable_header()->mutable_options() = options;
+  for (size_t at = 0; at == 0 || at < bytes.size(); at += chunk_bytes) {
+    const std::string_view chunk = bytes.substr(std::min(at, bytes.size()), chunk_bytes);
+    message.set_data(chunk.data(), chunk.size());
+    if (!writer->Write(message)) break;  // the server ended the call; Finish says why
+    message.clear_header();
+  }
+  writer->WritesDone();
+  SITENAV_RETURN_IF_ERROR(Annotate(FromGrpcStatus(writer->Finish()), absl::StrCat("bim UploadIfc ", file_name)));
+  return std::move(*uploaded.mutable_result());
 }
 
 }  // namespace sitenav

@@ -48,7 +48,11 @@ set_tests_properties(sim_cli_test PROPERTIES TIMEOUT 120 LABELS sim ENVIRONMENT 
 add_test(NAME vlm_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/vlm_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
 set_tests_properties(vlm_cli_test PROPERTIES TIMEOUT 120 LABELS vlm ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 
+# sitenav plan route locally and through sitenav-planner + sitenav-bim; sitenav plan eval.
+add_test(NAME planner_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plan_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(planner_cli_test PROPERTIES TIMEOUT 120 LABELS planner ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
 # sitenav-sim on a building fetched from sitenav-bim, both as real processes on loopback.
-sitenav_test(bim_sim_processes_test SOURCES bim_sim_processes_test.cc DEPS sitenav_test_support sitenav_proto sitenav_common)
+sitenav_test(bim_sim_processes_test SOURCES bim_sim_processes_test.cc DEPS sitenav_test_support sitenav_proto sitenav_common sitenav_bim_client)
 target_compile_definitions(bim_sim_processes_test PRIVATE
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")

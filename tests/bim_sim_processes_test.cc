@@ -6,6 +6,7 @@
 #include <string>
 
 #include "absl/time/time.h"
+#include "common/bim_client.h"
 #include "common/client.h"
 #include "common/file.h"
 #include "grpcpp/client_context.h"
@@ -34,23 +35,11 @@ std::string UploadSample(v1::BimService::Stub& bim) {
   auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
   EXPECT_TRUE(bytes.ok()) << bytes.status();
   if (!bytes.ok()) return "";
-  Context c;
-  v1::UploadIfcResponse response;
-  auto writer = bim.UploadIfc(&c.context, &response);
-  v1::IfcChunk message;
-  message.mutable_header()->mutable_file()->set_file_name("sample_building.ifc");
-  message.mutable_header()->mutable_file()->set_size_bytes(bytes->size());
-  message.mutable_header()->mutable_options()->set_skip_floor_plans(true);
-  constexpr size_t kChunk = 1 << 20;
-  for (size_t at = 0; at < bytes->size(); at += kChunk) {
-    message.set_data(bytes->substr(at, kChunk));
-    EXPECT_TRUE(writer->Write(message));
-    message.clear_header();
-  }
-  writer->WritesDone();
-  grpc::Status status = writer->Finish();
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return response.result().building().building_id();
+  v1::IngestOptions options;
+  options.set_skip_floor_plans(true);
+  auto result = UploadIfc(bim, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
+  EXPECT_TRUE(result.ok()) << result.status();
+  return result.ok() ? result->building().building_id() : "";
 }
 
 grpc::Status CreateSession(v1::SimService::Stub& sim, const std::string& session_id, const std::string& building_id,

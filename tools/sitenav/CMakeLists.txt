@@ -1,6 +1,11 @@
 # build/bin/sitenav: the command-line client of every SiteNav service.
 sitenav_library(sitenav_cli
   SOURCES commands.cc health_command.cc diagnostics_commands.cc bim_command.cc sim_command.cc vlm_command.cc
+          map_command.cc plan_command.cc
   DEPS sitenav_common sitenav_health_proto sitenav_reflection_proto sitenav_bim_ingest sitenav_sim_session sitenav_image_proto sitenav_sha256 sitenav_bim_client
-       opencv_core opencv_imgproc)
+       opencv_core opencv_imgproc sitenav_mapping_proto
+       sitenav_planner_routes sitenav_planner_route_choice sitenav_text_metrics)
+# `sitenav plan grid` (RunPlanGrid, plan_grid_command.h): the grid planners on an occupancy PNG.
+target_sources(sitenav_cli PRIVATE plan_grid_command.cc)
+target_link_libraries(sitenav_cli PUBLIC sitenav_planner_grid_proto)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)

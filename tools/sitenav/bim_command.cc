@@ -116,23 +116,9 @@ absl::StatusOr<bool> IngestThroughServer(const std::string& path, bim::IngestedB
   const int chunk_kb = absl::GetFlag(FLAGS_chunk_kb);
   if (chunk_kb < 1 || chunk_kb > 4096) return absl::InvalidArgumentError("--chunk_kb: outside [1, 4096]");
   const size_t chunk = static_cast<size_t>(chunk_kb) << 10;
-  v1::UploadIfcResponse uploaded;
-  {
-    grpc::ClientContext context;
-    Deadline(context);
-    auto writer = stub->UploadIfc(&context, &uploaded);
-    v1::IfcChunk message;
-    message.mutable_header()->mutable_file()->set_file_name(fs::path(path).filename().string());
-    message.mutable_header()->mutable_file()->set_size_bytes(bytes.size());
-    for (size_t at = 0; at == 0 || at < bytes.size(); at += chunk) {
-      message.set_data(bytes.substr(at, chunk));
-      if (!writer->Write(message)) break;  // the server ended the call; Finish says why
-      message.clear_header();
-    }
-    writer->WritesDone();
-    SITENAV_RETURN_IF_ERROR(FromGrpcStatus(writer->Finish()));
-  }
-  const v1::IngestResult& result = uploaded.result();
+  SITENAV_ASSIGN_OR_RETURN(const v1::IngestResult result,
+                           UploadIfc(*stub, bytes, fs::path(path).filename().string(), v1::IngestOptions(), chunk,
+                                     absl::Seconds(absl::GetFlag(FLAGS_bim_timeout_s))));
   const std::string id = result.building().building_id();
   out->parse_time_s = result.parse_time_s();
   out->ingest_time_s = result.ingest_time_s();

@@ -24,6 +24,14 @@ const std::vector<Command>& Commands() {
       {"vlm", "ask the VLM proxy one task (decide actions, traversability) with frames from a folder",
        "ask --task=decide-actions|assess-traversability --frames=DIR [--subtask=TEXT] [--goal=x,y] [--server=vlm]",
        RunVlm},
+      {"map", "integrate one depth image into a map (mapping library, no service): grid.png, frontiers.json, map.bt",
+       "integrate --depth=DEPTH.png --pose=x,y,z,yaw_deg[,pitch_deg] --intrinsics=hfov_deg|fx,fy,cx,cy --out=DIR",
+       RunMap},
+      {"plan", "plan candidate routes, choose one and write its sub-tasks; score texts (BLEU, ROUGE-L, Token F1); plan on a grid",
+       "route --building=FILE.ifc|BUILDING_ID --from=CODE --to=CODE [--k=5] [--server=planner] | eval --hyp=FILE "
+       "--ref=FILE[,FILE...] [--lowercase] | grid --grid=PNG --resolution=M --from=x,y --to=x,y "
+       "[--planner=astar|hybrid] [--out=FILE]",
+       RunPlan},
   };
   return *commands;
 }

@@ -41,6 +41,8 @@ int RunReflect(const std::vector<std::string>& args);
 int RunSim(const std::vector<std::string>& args);
 int RunVlm(const std::vector<std::string>& args);
 int RunBim(const std::vector<std::string>& args);
+int RunMap(const std::vector<std::string>& args);
+int RunPlan(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
 

@@ -1,0 +1,166 @@
+// Episodes against the real sitenav-bim and sitenav-sim binaries on loopback with the sample building:
+// the expert quadruped's inspection route from H105 to H205 climbs a staircase and succeeds; a point goal
+// with the ObjectNav agent; a bad place code is an invalid episode; a simulator killed mid-way ends the
+// episode FAILED with the service named, and the same episode succeeds once it is back.
+#include "services/orchestrator/episode_runner.h"
+
+#include <csignal>
+#include <thread>
+
+#include "absl/time/time.h"
+#include "common/bim_client.h"
+#include "common/file.h"
+#include "grpcpp/create_channel.h"
+#include "gtest/gtest.h"
+#include "tests/support/service_process.h"
+
+namespace sitenav::orchestrator {
+namespace {
+
+using sitenav::testing::ServiceProcess;
+
+class EpisodeRunnerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    bim_ = new ServiceProcess();
+    ASSERT_TRUE(bim_->Start("sitenav-bim").ok()) << bim_->Stderr();
+    auto stub = v1::BimService::NewStub(Channel(*bim_));
+    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
+    ASSERT_TRUE(bytes.ok()) << bytes.status();
+    v1::IngestOptions options;
+    options.set_skip_floor_plans(true);
+    auto result = UploadIfc(*stub, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
+    ASSERT_TRUE(result.ok()) << result.status();
+    building_id_ = new std::string(result->building().building_id());
+  }
+  static void TearDownTestSuite() {
+    delete bim_;
+    delete building_id_;
+  }
+
+  void SetUp() override { StartSim(); }
+
+  void StartSim() {
+    sim_ = std::make_unique<ServiceProcess>();
+    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
+  }
+
+  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) {
+    return grpc::CreateChannel(process.grpc_address(), grpc::InsecureChannelCredentials());
+  }
+
+  Downstream Services() const {
+    Downstream d;
+    d.bim = v1::BimService::NewStub(Channel(*bim_));
+    d.sim = v1::SimService::NewStub(Channel(*sim_));
+    d.call_timeout = absl::Seconds(20);
+    return d;
+  }
+
+  static v1::EpisodeSpec Inspection(const std::string& from, const std::string& to) {
+    v1::EpisodeSpec spec;
+    spec.set_task(v1::TASK_KIND_INSPECTION_ROUTE);
+    spec.set_building_id(*building_id_);
+    spec.set_start_code(from);
+    spec.set_target_code(to);
+    spec.set_seed(11);
+    return spec;
+  }
+
+  static v1::AgentSpec Expert() {
+    v1::AgentSpec agent;
+    agent.set_kind(v1::AGENT_KIND_EXPERT);
+    return agent;
+  }
+
+  static ServiceProcess* bim_;
+  static std::string* building_id_;
+  std::unique_ptr<ServiceProcess> sim_;
+};
+
+ServiceProcess* EpisodeRunnerTest::bim_ = nullptr;
+std::string* EpisodeRunnerTest::building_id_ = nullptr;
+
+TEST_F(EpisodeRunnerTest, ExpertInspectionRouteAcrossFloors) {
+  std::vector<v1::EpisodeStep> steps;
+  EpisodeRunner runner(Services(), "inspect-1", Inspection("H105", "H205"), Expert(), {},
+                       [&](v1::EpisodeEvent event) {
+                         if (event.has_step()) steps.push_back(event.step());
+                       });
+  const v1::EpisodeResult result = runner.Run();
+  ASSERT_EQ(runner.outcome(), v1::EPISODE_STATE_COMPLETED) << result.error().message();
+  const v1::EpisodeMetrics& m = result.metrics();
+  EXPECT_TRUE(m.success()) << "ended " << m.distance_to_goal_m() << " m from the goal after " << m.steps() << " steps";
+  EXPECT_TRUE(m.stop_called());
+  EXPECT_GT(m.spl(), 0.6) << "p = " << m.path_length_m() << ", l = " << m.geodesic_distance_m();
+  EXPECT_LE(m.spl(), 1.0);
+  EXPECT_GT(m.geodesic_distance_m(), 5.0);
+  ASSERT_EQ(steps.size(), m.steps());
+  // It went up a floor: the last pose is about one storey (3.6 m in the sample building) above the first.
+  EXPECT_GT(steps.back().pose().position().z_m() - steps.front().pose().position().z_m(), 3.0);
+  EXPECT_EQ(steps.back().actions(0), v1::ACTION_STOP);
+  EXPECT_LT(steps.back().distance_to_goal_m(), 1.0);
+  EXPECT_EQ(result.route_plan().target_code(), "H205");
+}
+
+TEST_F(EpisodeRunnerTest, PointGoalWithTheObjectNavAgent) {
+  v1::EpisodeSpec spec;
+  spec.set_task(v1::TASK_KIND_OBJECT_NAV);
+  spec.set_building_id(*building_id_);
+  spec.mutable_start_position()->set_x_m(4.0);
+  spec.mutable_start_position()->set_y_m(7.5);
+  v1::EpisodeGoal* goal = spec.add_goals();
+  goal->mutable_position()->set_x_m(30.0);
+  goal->mutable_position()->set_y_m(7.5);
+  EpisodeRunner runner(Services(), "point-1", spec, Expert(), {}, nullptr);
+  const v1::EpisodeResult result = runner.Run();
+  ASSERT_EQ(runner.outcome(), v1::EPISODE_STATE_COMPLETED) << result.error().message();
+  EXPECT_TRUE(result.metrics().success());
+  EXPECT_NEAR(result.metrics().geodesic_distance_m(), 26.0, 1.5);
+  EXPECT_GT(result.metrics().spl(), 0.8);
+}
+
+TEST_F(EpisodeRunnerTest, UnknownPlaceIsAnInvalidEpisode) {
+  EpisodeRunner runner(Services(), "bad-1", Inspection("H105", "R999"), Expert(), {}, nullptr);
+  const v1::EpisodeResult result = runner.Run();
+  EXPECT_EQ(runner.outcome(), v1::EPISODE_STATE_FAILED);
+  EXPECT_EQ(result.error().reason(), v1::EPISODE_ERROR_REASON_INVALID_EPISODE);
+  EXPECT_NE(result.error().message().find("R999"), std::string::npos) << result.error().message();
+}
+
+TEST_F(EpisodeRunnerTest, SimulatorKilledMidwayFailsTheEpisodeAndTheNextSucceeds) {
+  std::atomic<int> steps{0};
+  EpisodeRunner runner(Services(), "killed-1", Inspection("H105", "H205"), Expert(), {},
+                       [&](v1::EpisodeEvent event) {
+                         if (event.has_step() && ++steps == 20) sim_->Signal(SIGKILL);
+                       });
+  const absl::Time start = absl::Now();
+  const v1::EpisodeResult result = runner.Run();
+  EXPECT_LT(absl::Now() - start, absl::Seconds(60)) << "a dead simulator must not hold the episode";
+  ASSERT_EQ(runner.outcome(), v1::EPISODE_STATE_FAILED);
+  EXPECT_EQ(result.error().service(), "sim");
+  EXPECT_EQ(result.error().reason(), v1::EPISODE_ERROR_REASON_DOWNSTREAM_UNAVAILABLE) << result.error().message();
+  EXPECT_GE(result.metrics().steps(), 19u) << "partial metrics are kept";
+
+  StartSim();
+  EpisodeRunner again(Services(), "killed-2", Inspection("H105", "H205"), Expert(), {}, nullptr);
+  const v1::EpisodeResult second = again.Run();
+  ASSERT_EQ(again.outcome(), v1::EPISODE_STATE_COMPLETED) << second.error().message();
+  EXPECT_TRUE(second.metrics().success());
+}
+
+TEST_F(EpisodeRunnerTest, CancelStopsAtTheNextStep) {
+  std::atomic<bool> cancelled{false};
+  int steps = 0;
+  EpisodeRunner runner(Services(), "cancel-1", Inspection("H105", "H205"), Expert(), {},
+                       [&](v1::EpisodeEvent event) {
+                         if (event.has_step() && ++steps == 5) cancelled = true;
+                       },
+                       &cancelled);
+  runner.Run();
+  EXPECT_EQ(runner.outcome(), v1::EPISODE_STATE_CANCELLED);
+  EXPECT_EQ(steps, 5);
+}
+
+}  // namespace
+}  // namespace sitenav::orchestrator
