@@ -2,8 +2,8 @@
 sitenav_library(sitenav_orchestrator_metrics SOURCES episode_metrics.cc DEPS Eigen3::Eigen)
 # The seed 004 expert: a PD rule along the navmesh shortest path.
 sitenav_library(sitenav_orchestrator_expert SOURCES expert_agent.cc DEPS Eigen3::Eigen)
-# One episode against the services.
-sitenav_library(sitenav_orchestrator_runner SOURCES episode_runner.cc
+# One episode against the services: the runner sets it up, an agent's policy drives it (policy.h).
+sitenav_library(sitenav_orchestrator_runner SOURCES episode_runner.cc episode_context.cc policy.cc expert_policy.cc
                 DEPS sitenav_orchestrator_metrics sitenav_orchestrator_expert sitenav_proto gRPC::grpc++
                 PRIVATE_DEPS sitenav_common sitenav_geometry_proto)
 

@@ -6,7 +6,7 @@
 //
 // Places come from the BIM service (codes -> space centres snapped to the navmesh), instructions from the
 // planner, the world and the robot from a simulator session named after the episode; the agent acts
-// until STOP, the step budget or the wall-time limit; metrics are computed from the simulator's geodesic
+// (its Policy, policy.h) until STOP, the step budget or the wall-time limit; metrics are computed from the simulator's geodesic
 // distances as habitat-lab does. The session is closed at the end whatever happened. Every call has a
 // deadline; a failing call ends the episode with EpisodeError naming the service and the status.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_EPISODE_RUNNER_H_
@@ -17,29 +17,13 @@
 #include <memory>
 #include <string>
 
-#include "absl/time/time.h"
-#include "sitenav/v1/bim.grpc.pb.h"
-#include "sitenav/v1/orchestrator.pb.h"
-#include "sitenav/v1/planner.grpc.pb.h"
-#include "sitenav/v1/sim.grpc.pb.h"
-#include "sitenav/v1/vlm.grpc.pb.h"
+#include "services/orchestrator/episode_context.h"
 
 namespace sitenav::orchestrator {
 
-// Stubs of the services an episode calls, and the deadline of each call.
-struct Downstream {
-  std::shared_ptr<v1::BimService::StubInterface> bim;
-  std::shared_ptr<v1::PlannerService::StubInterface> planner;
-  std::shared_ptr<v1::SimService::StubInterface> sim;
-  std::shared_ptr<v1::VlmService::StubInterface> vlm;
-  absl::Duration call_timeout = absl::Seconds(30);
-  // Session creation fetches the world and builds the navmesh.
-  absl::Duration session_timeout = absl::Seconds(180);
-};
-
 class EpisodeRunner {
  public:
-  using EventSink = std::function<void(v1::EpisodeEvent event)>;
+  using EventSink = EpisodeContext::EventSink;
 
   // `cancelled` (may be null) is polled between steps; `sink` receives events without sequence numbers
   // (the caller numbers them).
