@@ -56,3 +56,7 @@ set_tests_properties(planner_cli_test PROPERTIES TIMEOUT 120 LABELS planner ENVI
 sitenav_test(bim_sim_processes_test SOURCES bim_sim_processes_test.cc DEPS sitenav_test_support sitenav_proto sitenav_common sitenav_bim_client)
 target_compile_definitions(bim_sim_processes_test PRIVATE
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+
+# sitenav map integrate on a rendered depth image of the sample building.
+add_test(NAME map_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/map_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(map_cli_test PROPERTIES TIMEOUT 120 LABELS mapping ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
