@@ -89,6 +89,7 @@ struct ServiceRuntime::State {
   std::shared_ptr<prometheus::Registry> registry = std::make_shared<prometheus::Registry>();
   std::atomic<int> grpc_port{0};
   std::atomic<int> metrics_port{0};
+  std::function<void()> on_drain;
 };
 
 ServiceRuntime::ServiceRuntime(std::string_view name, int argc, char** argv)
@@ -119,6 +120,8 @@ ServiceRuntime::~ServiceRuntime() = default;
 void ServiceRuntime::AddService(grpc::Service* service) {
   state_->services.emplace_back(service, std::string(spec_->grpc_service));
 }
+
+void ServiceRuntime::OnDrain(std::function<void()> hook) { state_->on_drain = std::move(hook); }
 
 prometheus::Registry& ServiceRuntime::metrics() { return *state_->registry; }
 int ServiceRuntime::bound_grpc_port() const { return state_->grpc_port.load(); }
@@ -209,6 +212,7 @@ int ServiceRuntime::Run(std::function<absl::Status()> warm_up) {
   health.Drain();
   diagnostics.SetReady(false);
   info_metrics.SetServing(false);
+  if (state_->on_drain) state_->on_drain();
 
   // A second signal while draining ends the process at once.
   std::atomic<bool> stopped{false};

@@ -48,6 +48,10 @@ class ServiceRuntime {
   // Registers a gRPC service; it must outlive Run(). Its methods get metrics series and health status.
   void AddService(grpc::Service* service);
 
+  // Runs `hook` once when draining starts (after health turns NOT_SERVING, before calls in flight are
+  // waited for), e.g. to stop long-running work so that it ends recorded and its streams close.
+  void OnDrain(std::function<void()> hook);
+
   // Registry for the service's own sitenav_* metrics, served on /metrics with the gRPC series.
   prometheus::Registry& metrics();
 

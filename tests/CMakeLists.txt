@@ -60,3 +60,22 @@ target_compile_definitions(bim_sim_processes_test PRIVATE
 # sitenav map integrate on a rendered depth image of the sample building.
 add_test(NAME map_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/map_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
 set_tests_properties(map_cli_test PROPERTIES TIMEOUT 120 LABELS mapping ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# sitenav run inspect through the native stack (tools/stack with a port offset) on the sample building.
+add_test(NAME run_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(run_cli_test PROPERTIES TIMEOUT 300 LABELS orchestrator RUN_SERIAL TRUE
+                     ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# tests/contract/run (the contract suite against a running stack) against a live native stack.
+add_test(NAME contract_run_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/contract/run_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(contract_run_test PROPERTIES TIMEOUT 120 LABELS "contract;stack" RUN_SERIAL TRUE
+                     ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+# The Python client (tools/python) against a live native stack; stubs are generated into the build folder.
+add_test(NAME python_client_test COMMAND ${SITENAV_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/tools/python/tests -v)
+set_tests_properties(python_client_test PROPERTIES TIMEOUT 120 LABELS python RUN_SERIAL TRUE
+                     ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin;SITENAV_PY_GEN_DIR=${CMAKE_BINARY_DIR}/python_gen")
+
+# deploy/ and docker-compose.yml: structure against common/services.h, kustomize, compose config, promtool.
+add_test(NAME deploy_test COMMAND ${SITENAV_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/deploy/tests -v)
+set_tests_properties(deploy_test PROPERTIES TIMEOUT 120 LABELS deploy)

@@ -1,16 +1,26 @@
 // The contract every SiteNav service binary keeps, checked against the real binary on free ports:
 // health, reflection, Diagnostics, metrics (promtool-clean, per-method series), UNIMPLEMENTED for unknown
 // methods, no crash on any RPC of its contract, and a graceful drain on SIGTERM.
+//
+// Target mode (SITENAV_CONTRACT_TARGET=1, what tests/contract/run sets): instead of starting the binary,
+// check the service already running at SITENAV_<SERVICE>_ADDR (a native or compose stack, a deployment).
+// Its /metrics is at SITENAV_<SERVICE>_METRICS_ADDR, else the gRPC host with the metrics_port the server
+// reports in GetServerInfo. Counters are compared before and after a call (others may call too), and the
+// SIGTERM tests are skipped: they stop the server.
 #include <signal.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <future>
 #include <set>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "common/config.h"
 #include "common/services.h"
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/descriptor.pb.h"
@@ -38,6 +48,11 @@ grpc::ByteBuffer EmptyMessage() {
   return grpc::ByteBuffer(&slice, 1);
 }
 
+bool TargetMode() {
+  const char* target = std::getenv("SITENAV_CONTRACT_TARGET");
+  return target != nullptr && *target != '\0' && std::string(target) != "0";
+}
+
 std::chrono::system_clock::time_point In(double seconds) {
   return std::chrono::system_clock::now() +
          std::chrono::duration_cast<std::chrono::system_clock::duration>(std::chrono::duration<double>(seconds));
@@ -45,13 +60,64 @@ std::chrono::system_clock::time_point In(double seconds) {
 
 class ContractTest : public ::testing::TestWithParam<ServiceSpec> {
  protected:
-  void SetUp() override { StartService({}); }
+  void SetUp() override {
+    if (TargetMode()) {
+      ConnectToTarget();
+    } else {
+      StartService({});
+    }
+  }
+
+  // SITENAV_<NAME><suffix> of the environment, or "".
+  std::string TargetVariable(const std::string& suffix, std::string* name = nullptr) {
+    std::string variable = absl::StrCat("SITENAV_", GetParam().name, suffix);
+    for (char& c : variable) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    if (name != nullptr) *name = variable;
+    const char* value = std::getenv(variable.c_str());
+    return value == nullptr ? "" : value;
+  }
+
+  void ConnectToTarget() {
+    std::string variable;
+    grpc_address_ = TargetVariable("_ADDR", &variable);
+    if (grpc_address_.empty()) grpc_address_ = PeerAddress(GetParam().name);
+    if (grpc_address_.empty()) grpc_address_ = absl::StrCat("127.0.0.1:", GetParam().grpc_port);
+    channel_ = grpc::CreateChannel(grpc_address_, grpc::InsecureChannelCredentials());
+    health_ = grpc::health::v1::Health::NewStub(channel_);
+    // One wait per service: once a target did not come up, its other tests fail at once.
+    static std::set<std::string>* unreachable = new std::set<std::string>();
+    ASSERT_FALSE(unreachable->count(grpc_address_)) << GetParam().name << " at " << grpc_address_
+                                                    << " was not SERVING in an earlier test";
+    if (!WaitForServing(absl::Seconds(10))) {
+      unreachable->insert(grpc_address_);
+      FAIL() << GetParam().name << " at " << grpc_address_ << " is not SERVING after 10 s (" << variable
+             << " names the address)";
+    }
+  }
+
+  // host:port of the service's /metrics.
+  std::string MetricsAddress() {
+    if (process_) return absl::StrCat("127.0.0.1:", process_->metrics_port());
+    std::string variable;
+    if (std::string value = TargetVariable("_METRICS_ADDR", &variable); !value.empty()) return value;
+    auto stub = v1::Diagnostics::NewStub(channel_);
+    grpc::ClientContext context;
+    context.set_deadline(In(3));
+    v1::GetServerInfoResponse info;
+    grpc::Status status = stub->GetServerInfo(&context, {}, &info);
+    EXPECT_TRUE(status.ok()) << "GetServerInfo: " << status.error_message();
+    const std::string host = grpc_address_.substr(0, grpc_address_.rfind(':'));
+    auto port = info.config().find("metrics_port");
+    EXPECT_NE(port, info.config().end()) << "GetServerInfo has no metrics_port; set " << variable;
+    return absl::StrCat(host, ":", port == info.config().end() ? "9100" : port->second);
+  }
 
   void StartService(const std::vector<std::string>& args) {
     process_ = std::make_unique<ServiceProcess>();
     absl::Status started = process_->Start(GetParam().binary, args);
     ASSERT_TRUE(started.ok()) << started;
-    channel_ = grpc::CreateChannel(process_->grpc_address(), grpc::InsecureChannelCredentials());
+    grpc_address_ = process_->grpc_address();
+    channel_ = grpc::CreateChannel(grpc_address_, grpc::InsecureChannelCredentials());
     health_ = grpc::health::v1::Health::NewStub(channel_);
     ASSERT_TRUE(WaitForServing(absl::Seconds(5))) << process_->Stderr();
   }
@@ -110,12 +176,13 @@ class ContractTest : public ::testing::TestWithParam<ServiceSpec> {
   }
 
   std::string Metrics() {
-    auto body = HttpGet(absl::StrCat("http://127.0.0.1:", process_->metrics_port(), "/metrics"));
+    auto body = HttpGet(absl::StrCat("http://", MetricsAddress(), "/metrics"));
     EXPECT_TRUE(body.ok()) << body.status();
     return body.ok() ? *body : "";
   }
 
-  std::unique_ptr<ServiceProcess> process_;
+  std::unique_ptr<ServiceProcess> process_;  // null in target mode
+  std::string grpc_address_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_;
   std::unique_ptr<google::protobuf::SimpleDescriptorDatabase> database_;
@@ -202,13 +269,16 @@ TEST_P(ContractTest, EveryUnaryRpcOfTheContractAnswers) {
     EXPECT_NE(code, grpc::StatusCode::INTERNAL) << method->full_name();
     EXPECT_NE(code, grpc::StatusCode::UNAVAILABLE) << method->full_name();
   }
-  EXPECT_FALSE(process_->WaitForExit(absl::ZeroDuration())) << "the service exited";
+  if (process_) {
+    EXPECT_FALSE(process_->WaitForExit(absl::ZeroDuration())) << "the service exited";
+  }
   EXPECT_EQ(Check(""), HealthCheckResponse::SERVING);
 }
 
 TEST_P(ContractTest, MetricsHoldPerMethodSeriesAndPassPromtool) {
-  ASSERT_TRUE(Ping(0, "hello").ok());
-  const std::string text = Metrics();
+  // A running target has served calls before: its counters must grow by at least one Ping.
+  const bool target = TargetMode();
+  std::string text = target ? Metrics() : "";
   auto value_of = [&text](const std::string& name, const std::vector<std::string>& labels) -> double {
     for (absl::string_view line : absl::StrSplit(text, '\n')) {
       if (!absl::StartsWith(line, name + "{")) continue;
@@ -220,20 +290,34 @@ TEST_P(ContractTest, MetricsHoldPerMethodSeriesAndPassPromtool) {
   };
   const std::vector<std::string> ping = {"grpc_service=\"sitenav.v1.Diagnostics\"", "grpc_method=\"Ping\"",
                                          "grpc_type=\"unary\""};
-  EXPECT_EQ(value_of("grpc_server_started_total", ping), 1);
   std::vector<std::string> ping_ok = ping;
   ping_ok.push_back("grpc_code=\"OK\"");
-  EXPECT_EQ(value_of("grpc_server_handled_total", ping_ok), 1);
-  EXPECT_EQ(value_of("grpc_server_handling_seconds_count", ping), 1);
+  const double started_before = std::max(0.0, value_of("grpc_server_started_total", ping));
+  const double handled_before = std::max(0.0, value_of("grpc_server_handled_total", ping_ok));
+  const double count_before = std::max(0.0, value_of("grpc_server_handling_seconds_count", ping));
+  ASSERT_TRUE(Ping(0, "hello").ok());
+  text = Metrics();
+  if (target) {
+    EXPECT_GE(value_of("grpc_server_started_total", ping), started_before + 1);
+    EXPECT_GE(value_of("grpc_server_handled_total", ping_ok), handled_before + 1);
+    EXPECT_GE(value_of("grpc_server_handling_seconds_count", ping), count_before + 1);
+  } else {
+    EXPECT_EQ(value_of("grpc_server_started_total", ping), 1);
+    EXPECT_EQ(value_of("grpc_server_handled_total", ping_ok), 1);
+    EXPECT_EQ(value_of("grpc_server_handling_seconds_count", ping), 1);
+  }
   // Series of the service's own methods exist before any call.
   const google::protobuf::ServiceDescriptor* service = ReflectedService();
   ASSERT_NE(service, nullptr);
   for (int i = 0; i < service->method_count(); ++i) {
-    EXPECT_EQ(value_of("grpc_server_started_total",
-                       {absl::StrCat("grpc_service=\"", GetParam().grpc_service, "\""),
-                        absl::StrCat("grpc_method=\"", service->method(i)->name(), "\"")}),
-              0)
-        << service->method(i)->name();
+    const double started = value_of("grpc_server_started_total",
+                                    {absl::StrCat("grpc_service=\"", GetParam().grpc_service, "\""),
+                                     absl::StrCat("grpc_method=\"", service->method(i)->name(), "\"")});
+    if (target) {
+      EXPECT_GE(started, 0) << service->method(i)->name();
+    } else {
+      EXPECT_EQ(started, 0) << service->method(i)->name();
+    }
   }
   EXPECT_NE(text.find("process_resident_memory_bytes"), std::string::npos);
   EXPECT_NE(text.find(absl::StrCat("sitenav_build_info{")), std::string::npos);
@@ -253,6 +337,7 @@ TEST_P(ContractTest, MetricsHoldPerMethodSeriesAndPassPromtool) {
 }
 
 TEST_P(ContractTest, SigtermLetsASlowCallFinishThenExitsZero) {
+  if (!process_) GTEST_SKIP() << "target mode: the drain test stops the server, so it runs on own processes only";
   // Restart with a drain delay so that a health watcher sees NOT_SERVING before calls are refused.
   process_.reset();
   StartService({"--drain_delay_s=0.3", "--shutdown_grace_s=4"});
@@ -282,6 +367,7 @@ TEST_P(ContractTest, SigtermLetsASlowCallFinishThenExitsZero) {
 }
 
 TEST_P(ContractTest, IdleSigtermExitsZeroQuickly) {
+  if (!process_) GTEST_SKIP() << "target mode: the SIGTERM test stops the server, so it runs on own processes only";
   const auto signalled = std::chrono::steady_clock::now();
   process_->Signal(SIGTERM);
   std::optional<int> code = process_->WaitForExit(absl::Seconds(5));

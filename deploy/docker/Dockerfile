@@ -7,17 +7,17 @@
 #   docker build -f deploy/docker/Dockerfile --build-arg BASE_IMAGE=sitenav/debian:bookworm \
 #     --target test -t sitenav/test .         # builds, then runs ctest
 # Targets: builder (toolchain, -dev packages, build tree in /src/build), runtime (binaries in
-# /usr/local/bin, user sitenav, volume /var/lib/sitenav), test (ctest in the builder).
+# /usr/local/bin, user sitenav, volume /var/lib/sitenav), one per service (orchestrator, bim, planner,
+# mapping, vlm, trigger, sim: runtime with that binary as entrypoint), prometheus (Debian's package with
+# deploy/prometheus), client (Python client, tools/python), test (ctest in the builder). Grafana is not packaged by Debian: see docker-compose.yml.
 # Always name --target: the last stage is `test`, and Docker's classic builder (used when buildx is not
 # installed, as here) builds every stage before the target, so `test` comes last to keep it optional.
 # Build arguments: BASE_IMAGE (default debian:bookworm-slim from a registry), BUILD_JOBS (parallel compile
 # jobs; default: Ninja's choice), RUNTIME_EXTRA_PACKAGES (added to the derived runtime package list).
 # Container networking: on this machine RUN steps reach the Debian mirror over the default bridge network;
 # where they cannot (DNS or firewall on the bridge), add `--network host` to docker build.
-# A service image is a few lines on top of runtime, e.g.:
-#   FROM runtime AS bim
-#   EXPOSE 50051 9101
-#   ENTRYPOINT ["sitenav-bim"]
+# A service image is a few lines on top of runtime (FROM runtime AS bim, EXPOSE, ENTRYPOINT), below;
+# docker-compose.yml builds each of them (docker compose build).
 
 ARG BASE_IMAGE=debian:bookworm-slim
 
@@ -76,7 +76,80 @@ USER sitenav
 WORKDIR /var/lib/sitenav
 VOLUME ["/var/lib/sitenav"]
 
-# Per-service targets (FROM runtime AS <service>) go here.
+# In containers the services listen on every interface and keep their state in the volume.
+ENV SITENAV_LISTEN_HOST=0.0.0.0 \
+    SITENAV_DATA_DIR=/var/lib/sitenav
+
+# One image per service (docker-compose.yml and deploy/k8s use these targets): the runtime image with the
+# service's binary as entrypoint. Health: `sitenav health <service> 127.0.0.1:<port>` (compose) or a
+# native gRPC probe (Kubernetes).
+FROM runtime AS orchestrator
+EXPOSE 50050 9100
+ENTRYPOINT ["sitenav-orchestrator"]
+
+FROM runtime AS bim
+EXPOSE 50051 9101
+ENTRYPOINT ["sitenav-bim"]
+
+FROM runtime AS planner
+EXPOSE 50052 9102
+ENTRYPOINT ["sitenav-planner"]
+
+FROM runtime AS mapping
+EXPOSE 50053 9103
+ENTRYPOINT ["sitenav-mapping"]
+
+FROM runtime AS vlm
+EXPOSE 50054 9104
+ENTRYPOINT ["sitenav-vlm"]
+
+FROM runtime AS trigger
+EXPOSE 50055 9105
+ENTRYPOINT ["sitenav-trigger"]
+
+FROM runtime AS sim
+EXPOSE 50056 9106
+ENTRYPOINT ["sitenav-sim"]
+
+# The next two stages need no build tree; they come after the service targets so that Docker's classic
+# builder, which builds every stage before the target, keeps `--target runtime` as lean as before
+# (docker compose build builds them all anyway).
+# Prometheus from Debian's package (no registry image needed), with SiteNav's scrape config and alert
+# rules (deploy/prometheus). The compose file mounts the same files, so edits need no rebuild.
+FROM ${BASE_IMAGE} AS prometheus
+ENV DEBIAN_FRONTEND=noninteractive \
+    LANG=C.UTF-8
+RUN apt-get update -qq \
+ && apt-get install -y -qq --no-install-recommends prometheus \
+ && apt-get clean && rm -rf /var/lib/apt/lists/* \
+ && install -d -o prometheus -g prometheus -m 750 /prometheus
+COPY deploy/prometheus/prometheus.yml /etc/prometheus/prometheus.yml
+COPY deploy/prometheus/rules/ /etc/prometheus/rules/
+USER prometheus
+WORKDIR /prometheus
+VOLUME ["/prometheus"]
+EXPOSE 9090
+ENTRYPOINT ["/usr/bin/prometheus", "--config.file=/etc/prometheus/prometheus.yml", \
+            "--storage.tsdb.path=/prometheus", "--web.listen-address=:9090"]
+
+# The Python client (tools/python) with its stubs generated at build time, for benchmark Jobs
+# (deploy/k8s/components/benchmark runs examples/run_benchmark.py) and scripted checks.
+FROM ${BASE_IMAGE} AS client
+ENV DEBIAN_FRONTEND=noninteractive \
+    LANG=C.UTF-8 \
+    SITENAV_PY_GEN_DIR=/opt/sitenav/python_gen
+RUN apt-get update -qq \
+ && apt-get install -y -qq --no-install-recommends python3 python3-grpcio python3-protobuf \
+      protobuf-compiler protobuf-compiler-grpc grpc-proto \
+ && apt-get clean && rm -rf /var/lib/apt/lists/*
+COPY proto/ /opt/sitenav/proto/
+COPY tools/python/ /opt/sitenav/tools/python/
+RUN cd /opt/sitenav/tools/python && python3 -m sitenav._stubs "$SITENAV_PY_GEN_DIR" \
+ && groupadd --system --gid 10001 sitenav \
+ && useradd --system --uid 10001 --gid sitenav --no-create-home --shell /usr/sbin/nologin sitenav
+USER sitenav
+WORKDIR /opt/sitenav/tools/python
+ENTRYPOINT ["python3"]
 
 FROM builder AS test
 # Tests labelled shared_data read ../shared/data/ifc, which lies outside the build context.

@@ -6,16 +6,20 @@ sitenav_library(sitenav_orchestrator_expert SOURCES expert_agent.cc DEPS Eigen3:
 sitenav_library(sitenav_orchestrator_runner SOURCES episode_runner.cc episode_context.cc policy.cc expert_policy.cc
                 DEPS sitenav_orchestrator_metrics sitenav_orchestrator_expert sitenav_proto gRPC::grpc++
                 PRIVATE_DEPS sitenav_common sitenav_geometry_proto)
+include(vlm_policy.cmake)
+include(object_search.cmake)
 
-# sitenav-orchestrator: the orchestrator service.
-sitenav_executable(sitenav-orchestrator SOURCES main.cc DEPS sitenav_service_runtime sitenav_proto)
+# The service, its records and maps, and the sitenav-orchestrator binary.
+include(service.cmake)
 
 if(SITENAV_BUILD_TESTS)
   sitenav_test(orchestrator_episode_metrics_test SOURCES episode_metrics_test.cc DEPS sitenav_orchestrator_metrics)
   # Episodes against the real sitenav-bim and sitenav-sim binaries.
   sitenav_test(orchestrator_episode_runner_test SOURCES episode_runner_test.cc
-               DEPS sitenav_orchestrator_runner sitenav_test_support sitenav_bim_client sitenav_common TIMEOUT 300)
+               DEPS sitenav_orchestrator_runner sitenav_orchestrator_sample_building_testing sitenav_common TIMEOUT 300)
   target_compile_definitions(orchestrator_episode_runner_test PRIVATE
                              SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
   sitenav_test(orchestrator_expert_agent_test SOURCES expert_agent_test.cc DEPS sitenav_orchestrator_expert)
 endif()
+
+include(episode_sets.cmake)

@@ -146,6 +146,25 @@ void EpisodeContext::Emit(v1::EpisodeEvent event) {
   sink_(std::move(event));
 }
 
+void EpisodeContext::RecordVlmCall(const v1::VlmCallInfo& call) {
+  v1::EpisodeMetrics* m = result_->mutable_metrics();
+  m->set_vlm_calls(m->vlm_calls() + 1);
+  if (call.outcome() == v1::VLM_OUTCOME_FALLBACK) m->set_vlm_fallbacks(m->vlm_fallbacks() + 1);
+  m->set_vlm_latency_s(m->vlm_latency_s() + call.latency_s());
+  *pending_step_.mutable_vlm_call() = call;
+}
+
+void EpisodeContext::SetSubtaskProgress(uint32_t completed, uint32_t count) {
+  result_->mutable_metrics()->set_subtasks_completed(completed);
+  result_->mutable_metrics()->set_subtask_count(count);
+}
+
+void EpisodeContext::EndWithoutRoute(const std::string& reason) {
+  result_->set_failure_mode(v1::FAILURE_MODE_NO_ROUTE);
+  result_->mutable_route_plan()->set_selection_reason(reason);
+  no_route_ = true;
+}
+
 void EpisodeContext::SetSession(v1::RobotProfile profile, uint32_t max_steps, double success_distance_m) {
   profile_ = std::move(profile);
   max_steps_ = max_steps;

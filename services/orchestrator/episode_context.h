@@ -76,6 +76,8 @@ class EpisodeContext {
   // Inspection: the start and target space codes; empty for other tasks.
   const std::string& start_code() const { return start_code_; }
   const std::string& target_code() const { return target_code_; }
+  // Inspection: the building (FULL view) the runner resolved the places in; empty for other tasks.
+  const v1::Building& building() const { return building_; }
   // The inspection's route plan, filled by whoever plans it.
   v1::RoutePlan* route_plan() { return result_->mutable_route_plan(); }
   v1::EpisodeResult* result() { return result_; }
@@ -108,10 +110,20 @@ class EpisodeContext {
   // Sends an event (the caller numbers them).
   void Emit(v1::EpisodeEvent event);
 
+  // Agent counters that go into the result's metrics. A VLM call counts in vlm_calls, vlm_latency_s
+  // and (outcome FALLBACK) vlm_fallbacks, and is attached to the next step's event.
+  void RecordVlmCall(const v1::VlmCallInfo& call);
+  void SetSubtaskProgress(uint32_t completed, uint32_t count);
+  // Ends the episode before it moves: no route joins start and target (FAILURE_MODE_NO_ROUTE), `reason`
+  // goes into the route plan's selection reason. The runner stops once it sees no_route().
+  void EndWithoutRoute(const std::string& reason);
+  bool no_route() const { return no_route_; }
+
   // Runner's part: session and goals.
   void SetSession(v1::RobotProfile profile, uint32_t max_steps, double success_distance_m);
   void SetState(v1::RobotState state) { state_ = std::move(state); }
   void SetPlaces(std::string start_code, std::string target_code);
+  void SetBuilding(v1::Building building) { building_ = std::move(building); }
   void AddGoal(v1::Point3 goal) { goals_.push_back(std::move(goal)); }
   void SetStart(double geodesic_distance_m);
   // The metrics of the trajectory so far.
@@ -134,9 +146,11 @@ class EpisodeContext {
   v1::RobotState state_;
   std::vector<v1::Point3> goals_;
   std::string start_code_, target_code_;
+  v1::Building building_;
   double geodesic_m_ = 0.0;
   std::vector<TrajectorySample> trajectory_;
   bool stop_called_ = false;
+  bool no_route_ = false;
   v1::EpisodeStep pending_step_;
 };
 

@@ -1,5 +1,6 @@
 #include "services/orchestrator/episode_runner.h"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <utility>
@@ -75,12 +76,13 @@ class EpisodeRunner::Impl {
     Places places;
     if (spec().task() == v1::TASK_KIND_INSPECTION_ROUTE) {
       SITENAV_RETURN_IF_ERROR(ResolvePlaces(&places));
-      if (no_route_) return absl::OkStatus();
+      if (episode_.no_route()) return absl::OkStatus();
     }
     SITENAV_RETURN_IF_ERROR(OpenSession());
     SITENAV_RETURN_IF_ERROR(PlaceRobot(places));
     SITENAV_RETURN_IF_ERROR(ChooseGoals(places));
     SITENAV_RETURN_IF_ERROR((*policy)->Start(episode_));
+    if (episode_.no_route()) return absl::OkStatus();
     while (episode_.steps_done() < episode_.max_steps() && !episode_.stop_called()) {
       if (episode_.cancelled()) return absl::OkStatus();
       if (episode_.out_of_time()) {
@@ -117,9 +119,7 @@ class EpisodeRunner::Impl {
       const grpc::Status status = services().planner->ParseInstruction(&context, request, &response);
       if (!status.ok()) return episode_.CallFailed("planner", "ParseInstruction", status);
       if (response.outcome() != v1::PARSE_OUTCOME_RESOLVED) {
-        result_.set_failure_mode(v1::FAILURE_MODE_NO_ROUTE);
-        episode_.route_plan()->set_selection_reason(absl::StrCat("instruction: ", response.message()));
-        no_route_ = true;
+        episode_.EndWithoutRoute(absl::StrCat("instruction: ", response.message()));
         return absl::OkStatus();
       }
       if (start_code.empty()) start_code = response.start().place().code();
@@ -153,6 +153,7 @@ class EpisodeRunner::Impl {
                              absl::StrCat("target code ", target_code, " is no space of the building"));
     }
     episode_.SetPlaces(start_code, target_code);
+    episode_.SetBuilding(std::move(*response.mutable_building()));
     episode_.route_plan()->set_start_code(start_code);
     episode_.route_plan()->set_target_code(target_code);
     return absl::OkStatus();
@@ -168,7 +169,12 @@ class EpisodeRunner::Impl {
     } else {
       request.mutable_world()->set_world_id(spec().scene_id());
     }
-    request.set_robot_profile_name(spec().robot_profile().empty() ? DefaultProfile(spec().task()) : spec().robot_profile());
+    const std::string profile_name = spec().robot_profile().empty() ? DefaultProfile(spec().task()) : spec().robot_profile();
+    if (episode_.agent().kind() == v1::AGENT_KIND_VLM) {
+      SITENAV_ASSIGN_OR_RETURN(*request.mutable_robot_profile(), ProfileWithDepth(profile_name));
+    } else {
+      request.set_robot_profile_name(profile_name);
+    }
     request.set_seed(spec().seed());
     *request.mutable_clutter() = spec().clutter();
     *request.mutable_placements() = spec().placements();
@@ -183,6 +189,29 @@ class EpisodeRunner::Impl {
     if (!(success_m > 0)) success_m = 1.0;
     episode_.SetSession(profile, max_steps, success_m);
     return absl::OkStatus();
+  }
+
+  // The VLM agent's structured context (what the baseline backend reads) needs depth and semantics from
+  // the navigation cameras; the seeds' quadruped front camera is RGB only, so they are added to it.
+  absl::StatusOr<v1::RobotProfile> ProfileWithDepth(const std::string& name) {
+    grpc::ClientContext context;
+    episode_.Prepare(context, services().call_timeout);
+    v1::ListRobotProfilesResponse response;
+    const grpc::Status status = services().sim->ListRobotProfiles(&context, v1::ListRobotProfilesRequest(), &response);
+    if (!status.ok()) return episode_.CallFailed("sim", "ListRobotProfiles", status);
+    for (v1::RobotProfile& profile : *response.mutable_profiles()) {
+      if (profile.name() != name) continue;
+      for (v1::CameraSpec& camera : *profile.mutable_cameras()) {
+        if (camera.recording_only()) continue;
+        for (v1::Modality m : {v1::MODALITY_DEPTH, v1::MODALITY_SEMANTIC}) {
+          const auto& has = camera.modalities();
+          if (std::find(has.begin(), has.end(), m) == has.end()) camera.add_modalities(m);
+        }
+      }
+      return std::move(profile);
+    }
+    return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                           absl::StrCat("spec.robot_profile: no built-in robot '", name, "'"));
   }
 
   absl::Status PlaceRobot(const Places& places) {
@@ -314,7 +343,6 @@ class EpisodeRunner::Impl {
   EpisodeContext episode_;
   absl::Time start_;
   bool session_open_ = false;
-  bool no_route_ = false;
 };
 
 EpisodeRunner::EpisodeRunner(Downstream services, std::string episode_id, v1::EpisodeSpec spec, v1::AgentSpec agent,

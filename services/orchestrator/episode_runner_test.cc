@@ -8,10 +8,8 @@
 #include <thread>
 
 #include "absl/time/time.h"
-#include "common/bim_client.h"
-#include "common/file.h"
-#include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
+#include "services/orchestrator/sample_building_testing.h"
 #include "tests/support/service_process.h"
 
 namespace sitenav::orchestrator {
@@ -23,15 +21,9 @@ class EpisodeRunnerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     bim_ = new ServiceProcess();
-    ASSERT_TRUE(bim_->Start("sitenav-bim").ok()) << bim_->Stderr();
-    auto stub = v1::BimService::NewStub(Channel(*bim_));
-    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(bytes.ok()) << bytes.status();
-    v1::IngestOptions options;
-    options.set_skip_floor_plans(true);
-    auto result = UploadIfc(*stub, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
-    ASSERT_TRUE(result.ok()) << result.status();
-    building_id_ = new std::string(result->building().building_id());
+    auto building = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
+    ASSERT_TRUE(building.ok()) << building.status();
+    building_id_ = new std::string(*building);
   }
   static void TearDownTestSuite() {
     delete bim_;
@@ -45,9 +37,7 @@ class EpisodeRunnerTest : public ::testing::Test {
     ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
   }
 
-  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) {
-    return grpc::CreateChannel(process.grpc_address(), grpc::InsecureChannelCredentials());
-  }
+  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) { return ChannelTo(process); }
 
   Downstream Services() const {
     Downstream d;
@@ -58,13 +48,7 @@ class EpisodeRunnerTest : public ::testing::Test {
   }
 
   static v1::EpisodeSpec Inspection(const std::string& from, const std::string& to) {
-    v1::EpisodeSpec spec;
-    spec.set_task(v1::TASK_KIND_INSPECTION_ROUTE);
-    spec.set_building_id(*building_id_);
-    spec.set_start_code(from);
-    spec.set_target_code(to);
-    spec.set_seed(11);
-    return spec;
+    return InspectionSpec(*building_id_, from, to);
   }
 
   static v1::AgentSpec Expert() {

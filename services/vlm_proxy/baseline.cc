@@ -6,6 +6,8 @@
 #include <set>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 
 #include "absl/strings/str_format.h"
 
@@ -32,6 +34,31 @@ double MeanDepthOfHalf(const DepthView& depth, bool left) {
     }
   }
   return n > 0 ? sum / n : 0.0;
+}
+
+// Markers of a detour in the rationale, read back from the text memory.
+constexpr char kDetourLeft[] = "[detour left]";
+constexpr char kDetourRight[] = "[detour right]";
+// Answers a detour lasts at most before the goal's bearing rules again.
+constexpr int kMaxDetourAnswers = 4;
+
+// +1 / -1 when the latest answers were a detour to the left / right (and it has not lasted too long), else 0.
+int DetourOf(const std::vector<std::string>& memory) {
+  if (memory.empty()) return 0;
+  const int side = absl::StrContains(memory.back(), kDetourLeft) ? 1 : absl::StrContains(memory.back(), kDetourRight) ? -1 : 0;
+  if (side == 0) return 0;
+  int run = 0;
+  for (auto it = memory.rbegin(); it != memory.rend() && absl::StrContains(*it, side > 0 ? kDetourLeft : kDetourRight); ++it) {
+    ++run;
+  }
+  return run >= kMaxDetourAnswers ? 0 : side;
+}
+
+// Whole turns toward `angle` (left positive), at least one.
+template <typename Add>
+void TurnToward(double angle, double turn, Add& add) {
+  const int turns = std::max(1, static_cast<int>(std::lround(std::abs(angle) / turn)));
+  for (int i = 0; i < turns; ++i) add(angle > 0 ? NavAction::kTurnLeft : NavAction::kTurnRight);
 }
 
 // Lower case, '_' and '-' as spaces, surrounding spaces and a final plural 's' dropped.
@@ -119,23 +146,44 @@ DetectTargetAnswer BaselineDetectTarget(const BaselineDetectInput& input) {
   return answer;
 }
 
-double FreeDepthAhead(const DepthView& depth, double half_width_m, double offset_m) {
+namespace {
+
+// Calls `visit(z, lateral)` for each return of the middle third of the rows (what stands in the way at
+// body height, not the floor or ceiling): its z-depth and lateral offset, left positive (camera x right
+// -> body y left is its negative). False when the view is unusable.
+template <typename Visit>
+bool ForEachBodyHeightReturn(const DepthView& depth, Visit visit) {
   if (depth.width_px <= 0 || depth.height_px <= 0 || depth.hfov_rad <= 0 ||
       depth.depth_m.size() != static_cast<size_t>(depth.width_px) * depth.height_px) {
-    return std::numeric_limits<double>::infinity();
+    return false;
   }
   const double f = (depth.width_px / 2.0) / std::tan(depth.hfov_rad / 2.0);
-  double nearest = std::numeric_limits<double>::infinity();
-  // The middle third of the rows: what stands in the way at body height, not the floor or ceiling.
   for (int v = depth.height_px / 3; v < 2 * depth.height_px / 3; ++v) {
     for (int u = 0; u < depth.width_px; ++u) {
       const float z = depth.depth_m[static_cast<size_t>(v) * depth.width_px + u];
-      if (!(z > 0)) continue;
-      // Lateral offset of the point (camera x right -> body y left is its negative).
-      const double lateral = -(u + 0.5 - depth.width_px / 2.0) / f * z;
-      if (std::abs(lateral - offset_m) <= half_width_m) nearest = std::min(nearest, static_cast<double>(z));
+      if (z > 0) visit(static_cast<double>(z), -(u + 0.5 - depth.width_px / 2.0) / f * z);
     }
   }
+  return true;
+}
+
+}  // namespace
+
+double FreeDepthAhead(const DepthView& depth, double half_width_m, double offset_m) {
+  double nearest = std::numeric_limits<double>::infinity();
+  ForEachBodyHeightReturn(depth, [&](double z, double lateral) {
+    if (std::abs(lateral - offset_m) <= half_width_m) nearest = std::min(nearest, z);
+  });
+  return nearest;
+}
+
+double FreeDepthToward(const DepthView& depth, double half_width_m, double heading_rad) {
+  const double c = std::cos(heading_rad), s = std::sin(heading_rad);
+  double nearest = std::numeric_limits<double>::infinity();
+  ForEachBodyHeightReturn(depth, [&](double z, double lateral) {
+    const double along = c * z + s * lateral;
+    if (along > 0 && std::abs(-s * z + c * lateral) <= half_width_m) nearest = std::min(nearest, along);
+  });
   return nearest;
 }
 
@@ -159,30 +207,87 @@ DecideActionsAnswer BaselineDecideActions(const DecideActionsInput& input, const
       return answer;
     }
   }
-  if (std::abs(bearing) > turn / 2) {
-    const NavAction toward = bearing > 0 ? NavAction::kTurnLeft : NavAction::kTurnRight;
-    const int turns = std::max(1, static_cast<int>(std::lround(std::abs(bearing) / turn)));
-    for (int i = 0; i < turns; ++i) add(toward);
+  const bool has_depth = context.depth && context.depth->hfov_rad > 0;
+  if (!has_depth) {
+    if (std::abs(bearing) > turn / 2) {
+      TurnToward(bearing, turn, add);
+      answer.rationale = absl::StrFormat("baseline: the goal lies %.0f deg to the %s; turning toward it.",
+                                         std::abs(bearing) * 180 / M_PI, bearing > 0 ? "left" : "right");
+      return answer;
+    }
+    const int steps = static_cast<int>(std::floor(distance / step));
+    for (int i = 0; i < std::max(1, steps); ++i) add(NavAction::kMoveForward);
+    answer.rationale = "baseline: the goal is ahead (no depth); moving forward.";
+    return answer;
+  }
+  // Headings the depth view covers with its corridor: whole turns within half the view less half a turn.
+  const int reach = turn > 0 ? static_cast<int>(std::floor((context.depth->hfov_rad / 2 - turn / 2) / turn)) : 0;
+  const double margin = context.body_radius_m + 0.05;
+  const double clear_ahead = FreeDepthToward(*context.depth, context.body_radius_m, 0.0);
+  auto clear = [&](double d) { return d > step + margin; };
+  auto forward = [&](double free_m) {
+    const int steps = static_cast<int>(std::floor(std::min(distance, free_m - margin) / step));
+    for (int i = 0; i < std::max(1, steps); ++i) add(NavAction::kMoveForward);
+  };
+  // A detour around an obstacle keeps its side for a few answers (read back from the memory), so that
+  // it does not swing between headings that each look clear from the other (the view is blind beside
+  // the body).
+  const int detour = DetourOf(input.memory);
+  const char* tag = detour > 0 ? kDetourLeft : kDetourRight;
+  if (std::abs(bearing) > reach * turn + turn / 2) {
+    if (detour != 0 && (bearing > 0) != (detour > 0)) {
+      // Around the obstacle first: on along the clear heading, or further along the detour.
+      const bool go = clear(clear_ahead);
+      if (go) {
+        forward(clear_ahead);
+      } else {
+        add(detour > 0 ? NavAction::kTurnLeft : NavAction::kTurnRight);
+      }
+      answer.rationale = absl::StrFormat("baseline: %s the goal lies %.0f deg to the %s behind the obstacle; %s.", tag,
+                                         std::abs(bearing) * 180 / M_PI, bearing > 0 ? "left" : "right",
+                                         go ? "keeping the clear heading, moving forward" : "turning on along the detour");
+      return answer;
+    }
+    TurnToward(bearing, turn, add);
     answer.rationale = absl::StrFormat("baseline: the goal lies %.0f deg to the %s; turning toward it.",
                                        std::abs(bearing) * 180 / M_PI, bearing > 0 ? "left" : "right");
     return answer;
   }
-  const double clear = context.depth ? FreeDepthAhead(*context.depth, context.body_radius_m)
-                                     : std::numeric_limits<double>::infinity();
-  const double margin = context.body_radius_m + 0.05;
-  if (clear > step + margin) {
-    const int steps = static_cast<int>(std::floor(std::min(distance, clear - margin) / step));
-    for (int i = 0; i < std::max(1, steps); ++i) add(NavAction::kMoveForward);
-    answer.rationale = absl::StrFormat("baseline: the way ahead is clear for %.2f m; moving forward.", clear);
+  // The clear heading nearest the goal's bearing (on the detour's side, during one).
+  int best = 0;
+  double best_clear = -1, best_cost = std::numeric_limits<double>::infinity();
+  for (int k = -reach; k <= reach; ++k) {
+    const double free_m = k == 0 ? clear_ahead : FreeDepthToward(*context.depth, context.body_radius_m, k * turn);
+    const double cost = std::abs(k * turn - bearing) + 1e-3 * std::abs(k);
+    if (clear(free_m) && cost < best_cost && k * detour >= 0) {
+      best = k;
+      best_clear = free_m;
+      best_cost = cost;
+    }
+  }
+  if (best_clear > 0 && best == 0) {
+    forward(best_clear);
+    const bool off = detour != 0 && std::abs(bearing) > turn / 2;
+    answer.rationale = absl::StrFormat("baseline: %sthe way ahead is clear for %.2f m; moving forward.",
+                                       off ? absl::StrCat(tag, " ") : "", best_clear);
     return answer;
   }
-  // Blocked: turn toward the half of the view with more free space (a doorway, the open end of a corridor).
+  if (best_clear > 0) {
+    TurnToward(best * turn, turn, add);
+    answer.rationale = absl::StrFormat("baseline: %s the way toward the goal is blocked; turning %.0f deg %s to a "
+                                       "heading clear for %.2f m.", best > 0 ? kDetourLeft : kDetourRight,
+                                       std::abs(best) * turn * 180 / M_PI, best > 0 ? "left" : "right", best_clear);
+    return answer;
+  }
+  // Blocked: turn toward the half of the view with more free space (a doorway, the open end of a corridor),
+  // or on along the detour.
   const double left = MeanDepthOfHalf(*context.depth, true);
   const double right = MeanDepthOfHalf(*context.depth, false);
-  add(left >= right ? NavAction::kTurnLeft : NavAction::kTurnRight);
-  answer.rationale = absl::StrFormat("baseline: blocked %.2f m ahead; turning %s, the more open side (mean depth %.1f m "
-                                     "against %.1f m).", clear, left >= right ? "left" : "right", std::max(left, right),
-                                     std::min(left, right));
+  const bool go_left = detour != 0 ? detour > 0 : left >= right;
+  add(go_left ? NavAction::kTurnLeft : NavAction::kTurnRight);
+  answer.rationale = absl::StrFormat("baseline: %s blocked %.2f m ahead; turning %s (mean depth %.1f m left, %.1f m "
+                                     "right).", go_left ? kDetourLeft : kDetourRight, clear_ahead,
+                                     go_left ? "left" : "right", left, right);
   return answer;
 }
 

@@ -5,9 +5,12 @@
 //
 //   DecideActionsAnswer answer = BaselineDecideActions(input, context);
 //
-// Decide actions: done within the goal radius; else turn toward the goal when it lies off the heading
-// by more than half a turn; else step forward while the depth ahead is clear for the body; when it is
-// not, turn toward the half of the view with more free space. Route tasks keep the planner's choice (candidate 0)
+// Decide actions: done within the goal radius; else turn toward the goal when it lies outside the
+// depth view (or off the heading by more than half a turn without depth); else take, of the headings a
+// whole number of turns away that the view covers and whose corridor is clear for the body, the one
+// nearest the goal's bearing: step forward when it is the current heading, turn to it otherwise; when
+// none is clear, turn toward the half of the view with more free space (the same way as the previous
+// answer, read from the memory, while still blocked). Route tasks keep the planner's choice (candidate 0)
 // and leave sub-tasks to the planner's templates; traversability answers the conservative "rigid, fly";
 // relevance is 0. Detect target reads the frame's ground-truth semantics: one box per connected region
 // (per instance, when instance ids are given) of the target's classes; without semantics it finds
@@ -78,6 +81,10 @@ DecideActionsAnswer BaselineDecideActions(const DecideActionsInput& input, const
 // ahead, over the middle band of rows (ignoring the floor below and the ceiling above); +infinity when
 // nothing returns. `offset_m` shifts the corridor sideways (positive = left).
 double FreeDepthAhead(const DepthView& depth, double half_width_m, double offset_m = 0.0);
+
+// Nearest distance (m) along a corridor of `half_width_m` on each side of a heading `heading_rad` from
+// the optical axis (counter-clockwise, left positive) over the same rows; +infinity when nothing returns.
+double FreeDepthToward(const DepthView& depth, double half_width_m, double heading_rad);
 
 }  // namespace sitenav::vlm
 

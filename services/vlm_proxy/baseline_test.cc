@@ -87,5 +87,42 @@ TEST(BaselineTest, OnlyAllowedActions) {
   EXPECT_TRUE(BaselineDecideActions(input, context).actions.empty()) << "no TURN_LEFT in this robot's set";
 }
 
+TEST(BaselineTest, FreeDepthTowardAHeadingLooksAlongItsOwnCorridor) {
+  // A wall 2 m ahead with an opening 0.5-1.5 m to the left: 30 deg left the corridor reaches the opening.
+  const DepthView door = Wall(2.0f, 0.5, 1.5);
+  EXPECT_NEAR(FreeDepthToward(door, 0.3, 0.0), FreeDepthAhead(door, 0.3), 1e-9);
+  EXPECT_NEAR(FreeDepthToward(Wall(2.0f), 0.3, 0.0), 2.0, 1e-6);
+  // 30 deg off, the wall 2 m ahead meets the corridor's near edge at 2 / cos(30) - 0.2 tan(30) along it.
+  EXPECT_NEAR(FreeDepthToward(Wall(2.0f), 0.2, M_PI / 6), 2.0 / std::cos(M_PI / 6) - 0.2 * std::tan(M_PI / 6), 0.02);
+  EXPECT_TRUE(std::isinf(FreeDepthToward(door, 0.3, std::atan2(1.0, 2.0))));
+}
+
+TEST(BaselineTest, AroundAnObstacleItTakesTheClearHeadingNearestTheGoal) {
+  BaselineContext context;
+  context.goal_in_body = Eigen::Vector2d(4.0, 0.0);
+  // A pillar 0.5 m wide 0.5 m straight ahead, open elsewhere (no return = far): turn to a side.
+  DepthView view{kW, kH, std::vector<float>(kW * kH, 0.0f), kHfov};
+  const double f = (kW / 2.0) / std::tan(kHfov / 2);
+  for (int v = 0; v < kH; ++v) {
+    for (int u = 0; u < kW; ++u) {
+      if (std::abs(-(u + 0.5 - kW / 2.0) / f * 0.5) <= 0.25) view.depth_m[v * kW + u] = 0.5f;
+    }
+  }
+  context.depth = view;
+  DecideActionsInput input = Input();
+  input.turn_angle_deg = 15;
+  const DecideActionsAnswer first = BaselineDecideActions(input, context);
+  ASSERT_FALSE(first.actions.empty());
+  EXPECT_NE(first.actions[0], NavAction::kMoveForward) << first.rationale;
+  EXPECT_NE(first.rationale.find("[detour"), std::string::npos) << first.rationale;
+  // The detour keeps its side: with the goal now off to the other side of the view, no turning back.
+  input.memory = {first.rationale};
+  context.goal_in_body = Eigen::Vector2d(4.0, first.actions[0] == NavAction::kTurnLeft ? -1.2 : 1.2);
+  const DecideActionsAnswer second = BaselineDecideActions(input, context);
+  ASSERT_FALSE(second.actions.empty());
+  const NavAction back = first.actions[0] == NavAction::kTurnLeft ? NavAction::kTurnRight : NavAction::kTurnLeft;
+  EXPECT_NE(second.actions[0], back) << second.rationale;
+}
+
 }  // namespace
 }  // namespace sitenav::vlm

@@ -8,4 +8,6 @@ sitenav_library(sitenav_cli
 # `sitenav plan grid` (RunPlanGrid, plan_grid_command.h): the grid planners on an occupancy PNG.
 target_sources(sitenav_cli PRIVATE plan_grid_command.cc)
 target_link_libraries(sitenav_cli PUBLIC sitenav_planner_grid_proto)
+# `sitenav run` (RunRun): one episode through sitenav-orchestrator, followed live.
+target_sources(sitenav_cli PRIVATE run_command.cc)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)

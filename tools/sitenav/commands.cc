@@ -32,6 +32,10 @@ const std::vector<Command>& Commands() {
        "--ref=FILE[,FILE...] [--lowercase] | grid --grid=PNG --resolution=M --from=x,y --to=x,y "
        "[--planner=astar|hybrid] [--out=FILE]",
        RunPlan},
+      {"run", "run one navigation episode through the orchestrator, with live progress and a summary",
+       "inspect --building=FILE.ifc|ID --from=CODE --to=CODE | objectnav --building=... --from=x,y,z --target=CATEGORY | "
+       "landair --building=... --from=x,y,z --to=x,y,z  [--agent=expert|vlm|frontier|value_map] [--out=DIR]",
+       RunRun},
   };
   return *commands;
 }

@@ -43,6 +43,7 @@ int RunVlm(const std::vector<std::string>& args);
 int RunBim(const std::vector<std::string>& args);
 int RunMap(const std::vector<std::string>& args);
 int RunPlan(const std::vector<std::string>& args);
+int RunRun(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
 

@@ -1,0 +1,371 @@
+#include "services/orchestrator/land_air_policy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "Eigen/Geometry"
+#include "absl/strings/str_cat.h"
+#include "common/client.h"
+#include "common/geometry_proto.h"
+#include "common/status.h"
+#include "grpcpp/client_context.h"
+
+namespace sitenav::orchestrator {
+namespace {
+
+// Replanning period on land, in steps (seed 002 replans as the map grows).
+constexpr uint32_t kPlanEverySteps = 4;
+// Map cell edge; coarse enough for a fast planner call, fine enough for a curtain.
+constexpr double kMapResolutionM = 0.1;
+// The planning grid covers robot and goal with this margin.
+constexpr double kCropMarginM = 3.0;
+// Height band of the planning grid above the floor: from above floor noise to the flight ceiling (under
+// a 2.7 m room ceiling, above a 2 m curtain and the 0.3 m air clearance).
+constexpr double kBandMinM = 0.1;
+constexpr double kFlightCeilingM = 2.5;
+constexpr unsigned char kUnknownCost = 255;  // Nav2 costmap value (types.proto OccupancyGrid)
+// Depth beyond this is inserted as free rays only.
+constexpr double kMaxRangeM = 5.0;
+// Take off this close to where the trajectory first rises above z_h; land this close to where it ends.
+constexpr double kTakeOffWithinM = 1.0;
+constexpr double kLandWithinM = 0.4;
+constexpr uint32_t kMaxFlightSteps = 80;
+constexpr double kDefaultCriticalAltitudeM = 0.3;  // trigger.proto OittConfig default z_h
+constexpr uint32_t kDefaultFrameCount = 3;         // trigger.proto OittConfig default |O_seq|
+
+double Planar(const v1::Point3& a, const v1::Point3& b) { return std::hypot(a.x_m() - b.x_m(), a.y_m() - b.y_m()); }
+
+}  // namespace
+
+LandAirPolicy::LandAirPolicy(const v1::AgentSpec& agent)
+    : land_(agent.expert()),
+      frame_count_(std::max<uint32_t>(1, agent.trigger().oitt().has_frame_count() ? agent.trigger().oitt().frame_count()
+                                                                                  : kDefaultFrameCount)) {}
+
+LandAirPolicy::~LandAirPolicy() {
+  if (trigger_open_) {
+    grpc::ClientContext context;
+    SetDeadline(context, services_.call_timeout);
+    v1::DeleteTriggerSessionRequest request;
+    request.set_session_id(session_);
+    request.set_allow_missing(true);
+    v1::DeleteTriggerSessionResponse response;
+    // An outage leaves the session to the service's own limits; the episode's result stands.
+    (void)services_.trigger->DeleteTriggerSession(&context, request, &response);
+  }
+  if (map_open_) {
+    grpc::ClientContext context;
+    SetDeadline(context, services_.call_timeout);
+    v1::DeleteMapSessionRequest request;
+    request.set_session_id(session_);
+    request.set_allow_missing(true);
+    v1::DeleteMapSessionResponse response;
+    (void)services_.mapping->DeleteMapSession(&context, request, &response);
+  }
+}
+
+absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
+  services_ = episode.services();
+  session_ = episode.episode_id();
+  if (!services_.trigger || !services_.planner || !services_.mapping) {
+    return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                          "agent.kind: the land-air agent needs the trigger, planner and mapping services");
+  }
+  for (const v1::CameraSpec& camera : episode.profile().cameras()) {
+    const auto& has = camera.modalities();
+    if (!camera.recording_only() && std::find(has.begin(), has.end(), v1::MODALITY_DEPTH) != has.end()) {
+      camera_name_ = camera.name();
+      break;
+    }
+  }
+  if (camera_name_.empty()) {
+    return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                          absl::StrCat("robot profile ", episode.profile().name(), ": no navigation depth camera"));
+  }
+  observe_.add_camera_names(camera_name_);
+  observe_.add_modalities(v1::MODALITY_RGB);
+  observe_.add_modalities(v1::MODALITY_DEPTH);
+  observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
+  {
+    grpc::ClientContext context;
+    episode.Prepare(context, services_.call_timeout);
+    v1::CreateTriggerSessionRequest request;
+    request.set_session_id(session_);
+    v1::TriggerConfig* config = request.mutable_config();
+    *config = episode.agent().trigger();
+    *config->mutable_energy() = episode.profile().energy();
+    config->set_initial_mode(v1::LOCOMOTION_MODE_LAND);
+    v1::CreateTriggerSessionResponse response;
+    const grpc::Status status = services_.trigger->CreateTriggerSession(&context, request, &response);
+    if (!status.ok()) return episode.CallFailed("trigger", "CreateTriggerSession", status);
+    trigger_open_ = true;
+  }
+  {
+    grpc::ClientContext context;
+    episode.Prepare(context, services_.call_timeout);
+    v1::CreateMapSessionRequest request;
+    request.set_session_id(session_);
+    request.mutable_config()->set_resolution_m(kMapResolutionM);
+    v1::CreateMapSessionResponse response;
+    const grpc::Status status = services_.mapping->CreateMapSession(&context, request, &response);
+    if (!status.ok()) return episode.CallFailed("mapping", "CreateMapSession", status);
+    map_open_ = true;
+  }
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::RenderRequest request;
+  request.set_session_id(session_);
+  *request.mutable_observation() = observe_;
+  v1::RenderResponse response;
+  const grpc::Status status = services_.sim->Render(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("sim", "Render", status);
+  KeepFrame(response.observation());
+  if (latest_) SITENAV_RETURN_IF_ERROR(Integrate(episode, *latest_));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<v1::Action>> LandAirPolicy::Next(EpisodeContext& episode) {
+  SITENAV_ASSIGN_OR_RETURN(const v1::Action action, Decide(episode));
+  if (action == v1::ACTION_STOP) SITENAV_RETURN_IF_ERROR(RecordTriggerCounters(episode));
+  const double before_m = episode.state().path_length_m();
+  SITENAV_ASSIGN_OR_RETURN(const v1::StepResponse response, episode.Step({action}, &observe_));
+  KeepFrame(response.observation());
+  if (latest_ && episode.state().mode() == v1::LOCOMOTION_MODE_LAND) SITENAV_RETURN_IF_ERROR(Integrate(episode, *latest_));
+  SITENAV_RETURN_IF_ERROR(Report(episode, episode.state().path_length_m() - before_m));
+  return std::vector<v1::Action>{};
+}
+
+absl::StatusOr<v1::Action> LandAirPolicy::Decide(EpisodeContext& episode) {
+  const v1::RobotState& state = episode.state();
+  const v1::Point3 ground = Ground(episode);
+  if (state.mode() == v1::LOCOMOTION_MODE_AIR) {
+    // Land where the trajectory comes down, or where a flight blocked by walls gives up.
+    if (!flight_end_ || Planar(ground, *flight_end_) < kLandWithinM || ++flight_steps_ > kMaxFlightSteps) {
+      flight_end_.reset();
+      flight_steps_ = 0;
+      return v1::ACTION_LAND;
+    }
+    // Straight at the end of the air segment: turn until it lies within half a turn of the heading.
+    const Eigen::Vector3d forward = FromProto(state.pose().orientation()) * Eigen::Vector3d::UnitX();
+    const double bearing = std::atan2(flight_end_->y_m() - ground.y_m(), flight_end_->x_m() - ground.x_m());
+    const double error = std::remainder(bearing - std::atan2(forward.y(), forward.x()), 2 * M_PI);
+    const double half_turn = 0.5 * episode.profile().action_space().turn_angle_rad();
+    if (error > half_turn) return v1::ACTION_TURN_LEFT;
+    if (error < -half_turn) return v1::ACTION_TURN_RIGHT;
+    return v1::ACTION_MOVE_FORWARD;
+  }
+  if (take_off_at_) {
+    // A fly verdict: keep to the ground path until the obstacle, then take off.
+    if (Planar(ground, *take_off_at_) < kTakeOffWithinM ||
+        (flight_end_ && Planar(ground, *flight_end_) < Planar(*take_off_at_, *flight_end_))) {
+      take_off_at_.reset();
+      return v1::ACTION_TAKE_OFF;
+    }
+  } else if (flight_end_) {
+    flight_end_.reset();  // landed
+  } else if (frames_.size() >= frame_count_ && (!planned_once_ || state.step_count() - last_plan_step_ >= kPlanEverySteps)) {
+    SITENAV_RETURN_IF_ERROR(PlanAndEvaluate(episode));
+    if (take_off_at_ && Planar(ground, *take_off_at_) < kTakeOffWithinM) {
+      take_off_at_.reset();
+      return v1::ACTION_TAKE_OFF;
+    }
+  }
+  SITENAV_ASSIGN_OR_RETURN(const std::vector<v1::Action> actions, land_.Next(episode));
+  return actions.empty() ? v1::ACTION_STOP : actions.front();
+}
+
+absl::Status LandAirPolicy::PlanAndEvaluate(EpisodeContext& episode) {
+  planned_once_ = true;
+  last_plan_step_ = episode.state().step_count();
+  SITENAV_ASSIGN_OR_RETURN(std::optional<v1::Trajectory> candidate, Optimize(episode));
+  if (!candidate) return absl::OkStatus();
+  v1::EvaluateTrajectoryRequest request;
+  request.set_session_id(session_);
+  *request.mutable_candidate() = *candidate;
+  for (const v1::Image& frame : frames_) *request.add_recent_frames() = frame;
+  *request.mutable_camera_position() = latest_->camera_pose().position();
+  request.set_episode_time_s(EpisodeTime(episode));
+  request.set_step_index(episode.state().step_count());
+  *request.mutable_latest_frame() = *latest_;
+  request.mutable_latest_frame()->clear_rgb();
+  v1::EvaluateTrajectoryResponse response;
+  {
+    grpc::ClientContext context;
+    // The trigger waits for the VLM while the robot stands braked.
+    episode.Prepare(context, services_.vlm_timeout);
+    const grpc::Status status = services_.trigger->EvaluateTrajectory(&context, request, &response);
+    if (!status.ok()) return episode.CallFailed("trigger", "EvaluateTrajectory", status);
+  }
+  braked_s_ += response.braked_time_s();
+  if (response.event() || response.has_vlm_call()) {
+    v1::TriggerDecisionRecord* record = episode.pending_step()->mutable_trigger();
+    record->set_event(response.event());
+    record->set_source(response.source());
+    record->set_decided_mode(response.decided_mode());
+    *record->mutable_assessment() = response.assessment();
+    record->set_braked_time_s(response.braked_time_s());
+    if (response.has_vlm_call()) *episode.pending_step()->mutable_vlm_call() = response.vlm_call();
+    *episode.pending_step()->mutable_rationale() = response.assessment().reason();
+  }
+  if (response.replan_required() && response.has_map_update()) {
+    // Traversable: clear the obstacle from the map (seed 002 eq. 4) and replan on land.
+    grpc::ClientContext context;
+    episode.Prepare(context, services_.call_timeout);
+    v1::ApplyTraversabilityRequest apply;
+    apply.set_session_id(session_);
+    *apply.mutable_update() = response.map_update();
+    v1::ApplyTraversabilityResponse applied;
+    const grpc::Status status = services_.mapping->ApplyTraversability(&context, apply, &applied);
+    if (!status.ok()) return episode.CallFailed("mapping", "ApplyTraversability", status);
+    SITENAV_RETURN_IF_ERROR(Optimize(episode).status());
+    resumed_ = true;
+    return absl::OkStatus();
+  }
+  if (!response.event() || response.decided_mode() != v1::LOCOMOTION_MODE_AIR) return absl::OkStatus();
+  // Fly: from the first sample above z_h to the first one back below it.
+  const double z_h = episode.agent().trigger().oitt().has_critical_altitude_m()
+                         ? episode.agent().trigger().oitt().critical_altitude_m()
+                         : kDefaultCriticalAltitudeM;
+  uint32_t index = 0;
+  bool above = false;
+  for (const v1::TrajectorySegment& segment : candidate->segments()) {
+    for (const v1::TrajectorySample& sample : segment.samples()) {
+      if (index++ < response.first_event_sample()) continue;
+      if (!above) {
+        take_off_at_ = sample.position();
+        above = true;
+      } else if (sample.altitude_m() <= z_h) {
+        flight_end_ = sample.position();
+        return absl::OkStatus();
+      }
+    }
+  }
+  if (!candidate->segments().empty() && !candidate->segments().rbegin()->samples().empty()) {
+    flight_end_ = candidate->segments().rbegin()->samples().rbegin()->position();  // it flies to the goal
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeContext& episode) {
+  const v1::Point3 start = Ground(episode);
+  uint32_t nearest = 0;
+  SITENAV_RETURN_IF_ERROR(episode.GeodesicDistance(start, &nearest).status());
+  const v1::Point3& goal = episode.goals()[std::min<size_t>(nearest, episode.goals().size() - 1)];
+  v1::GetOccupancyGridResponse grid;
+  {
+    grpc::ClientContext context;
+    episode.Prepare(context, services_.call_timeout);
+    v1::GetOccupancyGridRequest request;
+    request.set_session_id(session_);
+    request.mutable_region()->set_floor_z_m(start.z_m());
+    v1::Box3* crop = request.mutable_region()->mutable_crop();
+    crop->mutable_min()->set_x_m(std::min(start.x_m(), goal.x_m()) - kCropMarginM);
+    crop->mutable_min()->set_y_m(std::min(start.y_m(), goal.y_m()) - kCropMarginM);
+    crop->mutable_max()->set_x_m(std::max(start.x_m(), goal.x_m()) + kCropMarginM);
+    crop->mutable_max()->set_y_m(std::max(start.y_m(), goal.y_m()) + kCropMarginM);
+    // Up to the flight ceiling, so that obstacle tops tell what can be flown over.
+    request.mutable_band()->set_min_height_m(kBandMinM);
+    request.mutable_band()->set_max_height_m(kFlightCeilingM);
+    request.set_include_obstacle_top_height(true);
+    const grpc::Status status = services_.mapping->GetOccupancyGrid(&context, request, &grid);
+    if (!status.ok()) return episode.CallFailed("mapping", "GetOccupancyGrid", status);
+  }
+  // Unknown space is planned through as free (it is mapped before the robot gets there).
+  for (char& cost : *grid.mutable_grid()->mutable_costs()) {
+    if (static_cast<unsigned char>(cost) == kUnknownCost) cost = 0;
+  }
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::OptimizeTrajectoryRequest request;
+  *request.mutable_grid() = grid.grid();
+  *request.mutable_obstacle_top_height_m() = grid.obstacle_top_height_m();
+  *request.mutable_start() = start;
+  *request.mutable_goal() = goal;
+  request.set_start_mode(v1::LOCOMOTION_MODE_LAND);
+  request.mutable_inflation()->set_inscribed_radius_m(episode.profile().body_radius_m());
+  *request.mutable_energy() = episode.profile().energy();
+  v1::OptimizeTrajectoryResponse response;
+  const grpc::Status status = services_.planner->OptimizeTrajectory(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("planner", "OptimizeTrajectory", status);
+  const bool usable = response.outcome() == v1::TRAJECTORY_OUTCOME_SUCCEEDED || response.outcome() == v1::TRAJECTORY_OUTCOME_TIMEOUT;
+  if (!usable || response.trajectory().segments().empty()) return std::optional<v1::Trajectory>();
+  return std::optional<v1::Trajectory>(std::move(*response.mutable_trajectory()));
+}
+
+absl::Status LandAirPolicy::Integrate(EpisodeContext& episode, const v1::CameraFrame& frame) {
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::IntegrateDepthRequest request;
+  request.set_session_id(session_);
+  *request.mutable_frame() = frame;
+  request.mutable_frame()->clear_rgb();
+  request.mutable_filter()->set_max_range_m(kMaxRangeM);
+  request.set_floor_z_m(Ground(episode).z_m());
+  request.set_episode_time_s(EpisodeTime(episode));
+  v1::IntegrateDepthResponse response;
+  const grpc::Status status = services_.mapping->IntegrateDepth(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("mapping", "IntegrateDepth", status);
+  return absl::OkStatus();
+}
+
+absl::Status LandAirPolicy::Report(EpisodeContext& episode, double distance_m) {
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::ReportProgressRequest request;
+  request.set_session_id(session_);
+  request.set_step_index(episode.state().step_count());
+  request.set_episode_time_s(EpisodeTime(episode));
+  request.set_mode(episode.state().mode());
+  request.set_distance_m(std::max(0.0, distance_m));
+  request.set_resumed_driving(resumed_);
+  *request.mutable_pose() = episode.state().pose();
+  for (v1::Image& frame : unreported_frames_) *request.add_frames() = std::move(frame);
+  unreported_frames_.clear();
+  v1::ReportProgressResponse response;
+  const grpc::Status status = services_.trigger->ReportProgress(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("trigger", "ReportProgress", status);
+  resumed_ = false;
+  return absl::OkStatus();
+}
+
+absl::Status LandAirPolicy::RecordTriggerCounters(EpisodeContext& episode) {
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::GetTriggerSessionRequest request;
+  request.set_session_id(session_);
+  v1::GetTriggerSessionResponse response;
+  const grpc::Status status = services_.trigger->GetTriggerSession(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("trigger", "GetTriggerSession", status);
+  const v1::TriggerCounters& counters = response.session().counters();
+  v1::EpisodeMetrics* metrics = episode.result()->mutable_metrics();
+  metrics->set_vlm_calls(static_cast<uint32_t>(counters.vlm_calls()));
+  metrics->set_vlm_fallbacks(static_cast<uint32_t>(counters.vlm_fallbacks()));
+  metrics->set_vlm_latency_s(counters.vlm_latency_s());
+  return absl::OkStatus();
+}
+
+void LandAirPolicy::KeepFrame(const v1::Observation& observation) {
+  for (const v1::CameraFrame& frame : observation.frames()) {
+    if (frame.camera_name() != camera_name_) continue;
+    if (frame.has_rgb()) {
+      frames_.push_back(frame.rgb());
+      while (frames_.size() > frame_count_) frames_.pop_front();
+      unreported_frames_.push_back(frame.rgb());
+    }
+    latest_ = frame;
+  }
+}
+
+double LandAirPolicy::EpisodeTime(const EpisodeContext& episode) const {
+  // The trigger's clock includes the time stood braked for verdicts.
+  return episode.state().sim_time_s() + braked_s_;
+}
+
+v1::Point3 LandAirPolicy::Ground(const EpisodeContext& episode) const {
+  v1::Point3 p = episode.state().pose().position();
+  p.set_z_m(p.z_m() - episode.state().altitude_m());
+  return p;
+}
+
+}  // namespace sitenav::orchestrator

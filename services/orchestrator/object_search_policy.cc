@@ -1,0 +1,622 @@
+#include "services/orchestrator/object_search_policy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <optional>
+#include <set>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "common/client.h"
+#include "common/geometry_proto.h"
+#include "common/status.h"
+#include "grpcpp/client_context.h"
+#include "services/orchestrator/detector.h"
+#include "services/orchestrator/expert_agent.h"
+
+namespace sitenav::orchestrator {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// A waypoint closer than this (XY) counts as reached, in metres.
+constexpr double kReachedM = 0.5;
+// A frontier within this of the pursued one is the same frontier, moved as the map grew, in metres.
+constexpr double kSameFrontierM = 1.0;
+// The value-map agent switches frontiers only for one this much more valuable (VLFM-like hysteresis).
+constexpr double kSwitchMargin = 0.1;
+// Steps spent on one waypoint before it is given up (blocked by clutter the navmesh does not know).
+constexpr uint32_t kWaypointStepLimit = 80;
+// Steps spent approaching a detection before stopping where the robot is.
+constexpr uint32_t kApproachStepLimit = 120;
+// The approach stops this fraction of the success distance from the detected point.
+constexpr double kStopFraction = 0.6;
+// Candidates tried for a path per waypoint choice.
+constexpr int kPathAttempts = 6;
+
+using PolicyActions = std::vector<v1::Action>;
+
+double Heading(const v1::Pose3& pose) {
+  const Eigen::Vector3d forward = FromProto(pose.orientation()) * Eigen::Vector3d::UnitX();
+  return std::atan2(forward.y(), forward.x());
+}
+
+double DistanceXy(const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return (a - b).head<2>().norm(); }
+
+// expert_agent.h's DiscreteAction in declaration order.
+v1::Action ToAction(DiscreteAction action) {
+  constexpr v1::Action kActions[] = {v1::ACTION_MOVE_FORWARD, v1::ACTION_TURN_LEFT, v1::ACTION_TURN_RIGHT,
+                                     v1::ACTION_STOP};
+  return kActions[static_cast<int>(action)];
+}
+
+template <typename Stub, typename Request, typename Response>
+absl::Status Call(EpisodeContext& episode, const char* service, const char* what, Stub& stub,
+                  grpc::Status (Stub::*method)(grpc::ClientContext*, const Request&, Response*), const Request& request,
+                  Response* response, absl::Duration timeout) {
+  grpc::ClientContext context;
+  episode.Prepare(context, timeout);
+  const grpc::Status status = (stub.*method)(&context, request, response);
+  if (!status.ok()) return episode.CallFailed(service, what, status);
+  return absl::OkStatus();
+}
+
+// Something the agent may head for: a frontier midpoint or a closed openable object.
+struct Waypoint {
+  Eigen::Vector3d point;
+  double value = 0.0;
+  double distance_m = 0.0;
+  uint32_t object_id = 0;  // 0 = a frontier
+  uint32_t steps = 0;      // spent on it so far
+};
+
+class ObjectSearchPolicy final : public Policy {
+ public:
+  ObjectSearchPolicy(const v1::AgentSpec& agent, v1::TaskKind task) : agent_(agent), task_(task) {
+    value_source_ = agent.exploration().value_source();
+    if (agent.kind() == v1::AGENT_KIND_FRONTIER) {
+      value_source_ = v1::FRONTIER_VALUE_SOURCE_NONE;
+    } else if (value_source_ == v1::FRONTIER_VALUE_SOURCE_UNSPECIFIED) {
+      value_source_ = Interactive() ? v1::FRONTIER_VALUE_SOURCE_INTEGRATED : v1::FRONTIER_VALUE_SOURCE_SCENE_TARGET;
+    }
+  }
+
+  ~ObjectSearchPolicy() override { CloseMap(); }
+
+  absl::Status Start(EpisodeContext& episode) override {
+    target_ = episode.spec().object_category();
+    if (target_.empty()) {
+      return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                            "spec.object_category: required by the frontier and value-map agents");
+    }
+    if (!episode.services().mapping) {
+      return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                            "the frontier and value-map agents need the mapping service");
+    }
+    SITENAV_RETURN_IF_ERROR(ReadSession(episode));
+    SITENAV_RETURN_IF_ERROR(OpenMap(episode));
+    const double turn = episode.profile().action_space().turn_angle_rad();
+    if (!agent_.exploration().skip_initial_turn() && turn > 0) {
+      turns_left_ = static_cast<uint32_t>(std::ceil(2 * kPi / turn - 1e-6));
+    }
+    v1::RenderRequest request;
+    request.set_session_id(episode.episode_id());
+    *request.mutable_observation() = observe_;
+    request.set_include_ground_truth(true);
+    v1::RenderResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "Render", *episode.services().sim, &v1::SimService::StubInterface::Render,
+                                 request, &response, episode.services().call_timeout));
+    return Observe(episode, response.observation(), response.ground_truth());
+  }
+
+  absl::StatusOr<PolicyActions> Next(EpisodeContext& episode) override {
+    absl::StatusOr<PolicyActions> actions = Decide(episode);
+    if (!actions.ok() || episode.cancelled()) {
+      // The episode ends FAILED or CANCELLED: no task failure mode.
+      episode.result()->set_failure_mode(v1::FAILURE_MODE_UNSPECIFIED);
+    }
+    return actions;
+  }
+
+ private:
+  bool Interactive() const { return task_ == v1::TASK_KIND_INTERACTIVE_OBJECT_NAV; }
+  bool Ranked() const { return value_source_ != v1::FRONTIER_VALUE_SOURCE_NONE; }
+  double FloorZ(const EpisodeContext& episode) const { return episode.state().pose().position().z_m(); }
+  Eigen::Vector3d Here(const EpisodeContext& episode) const { return FromProto(episode.state().pose().position()); }
+
+  // The world's object categories, the navigation camera and (interactive) which instances open.
+  absl::Status ReadSession(EpisodeContext& episode) {
+    v1::GetSimSessionRequest request;
+    request.set_session_id(episode.episode_id());
+    v1::GetSimSessionResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "GetSimSession", *episode.services().sim,
+                                 &v1::SimService::StubInterface::GetSimSession, request, &response,
+                                 episode.services().call_timeout));
+    for (const v1::SemanticClass& c : response.session().world().classes()) {
+      if (c.is_object_category()) object_categories_.push_back(c.name());
+    }
+    const v1::CameraSpec* camera = nullptr;
+    for (const v1::CameraSpec& c : episode.profile().cameras()) {
+      const bool depth = std::find(c.modalities().begin(), c.modalities().end(), v1::MODALITY_DEPTH) != c.modalities().end();
+      if (!c.recording_only() && depth) {
+        camera = &c;
+        break;
+      }
+    }
+    if (camera == nullptr) {
+      return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                            absl::StrCat("robot profile ", episode.profile().name(), ": no depth camera to map with"));
+    }
+    camera_ = *camera;
+    observe_.add_camera_names(camera_.name());
+    observe_.add_modalities(v1::MODALITY_DEPTH);
+    use_vlm_ = Ranked() && episode.services().vlm != nullptr;
+    if (use_vlm_) {
+      observe_.add_modalities(v1::MODALITY_RGB);
+      observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
+    }
+    detector_.emplace(agent_.detector(), target_, episode.spec().seed(), object_categories_);
+    if (Interactive()) {
+      v1::ListObjectInstancesRequest list;
+      list.set_session_id(episode.episode_id());
+      v1::ListObjectInstancesResponse instances;
+      SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "ListObjectInstances", *episode.services().sim,
+                                   &v1::SimService::StubInterface::ListObjectInstances, list, &instances,
+                                   episode.services().call_timeout));
+      for (const v1::ObjectInstance& i : instances.instances()) {
+        if (i.openable() && !i.is_open()) closed_.insert(i.instance_id());
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status OpenMap(EpisodeContext& episode) {
+    v1::CreateMapSessionRequest request;
+    request.set_session_id(episode.episode_id());
+    *request.mutable_config() = agent_.exploration().map();
+    v1::CreateMapSessionResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "CreateMapSession", *episode.services().mapping,
+                                 &v1::MappingService::StubInterface::CreateMapSession, request, &response,
+                                 episode.services().call_timeout));
+    mapping_ = episode.services().mapping;
+    map_id_ = episode.episode_id();
+    map_timeout_ = episode.services().call_timeout;
+    return absl::OkStatus();
+  }
+
+  void CloseMap() {
+    if (!mapping_) return;
+    grpc::ClientContext context;
+    SetDeadline(context, map_timeout_);
+    v1::DeleteMapSessionRequest request;
+    request.set_session_id(map_id_);
+    request.set_allow_missing(true);
+    v1::DeleteMapSessionResponse response;
+    // An outage here leaves the session to the mapping service's own bound; the result stands.
+    (void)mapping_->DeleteMapSession(&context, request, &response);
+    mapping_.reset();
+  }
+
+  // ---------------------------------------------------------------------------------------------------
+  // Perception: map, detector, value map.
+
+  absl::Status Observe(EpisodeContext& episode, const v1::Observation& observation,
+                       const google::protobuf::RepeatedPtrField<v1::FrameGroundTruth>& ground_truth) {
+    const v1::CameraFrame* frame = nullptr;
+    for (const v1::CameraFrame& f : observation.frames()) {
+      if (f.camera_name() == camera_.name()) frame = &f;
+    }
+    if (frame == nullptr) {
+      return episode.Failed(v1::EPISODE_ERROR_REASON_DOWNSTREAM_ERROR,
+                            absl::StrCat("sim observation: no frame of camera ", camera_.name()));
+    }
+    v1::CameraFrame depth_only = *frame;
+    depth_only.clear_rgb();
+    {
+      v1::IntegrateDepthRequest request;
+      request.set_session_id(map_id_);
+      *request.mutable_frame() = depth_only;
+      request.set_floor_z_m(FloorZ(episode));
+      request.set_episode_time_s(observation.sim_time_s());
+      v1::IntegrateDepthResponse response;
+      SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "IntegrateDepth", *episode.services().mapping,
+                                   &v1::MappingService::StubInterface::IntegrateDepth, request, &response,
+                                   episode.services().call_timeout));
+    }
+    v1::FrameGroundTruth truth;
+    for (const v1::FrameGroundTruth& g : ground_truth) {
+      if (g.camera_name() == camera_.name()) truth = g;
+    }
+    for (const v1::VisibleInstance& v : truth.visible()) {
+      if (detector_->Detectable(v)) episode.result()->mutable_metrics()->set_target_seen(true);
+    }
+    const std::vector<TargetDetection> detections = detector_->Detect(truth);
+    episode.pending_step()->set_target_detected(!detections.empty());
+    for (const TargetDetection& d : detections) {
+      // Goal navigation (seed 001 3.2.2): lock on the largest detection; refresh it when seen again. A
+      // detection beyond the depth range cannot be placed (its depth is clipped): it only raises relevance.
+      if (!InDepthRange(d.instance)) continue;
+      if (!locked_ || locked_->instance.instance_id() == d.instance.instance_id()) {
+        if (!locked_ || d.instance.pixel_count() >= locked_->instance.pixel_count()) {
+          locked_ = d;
+          goal_ = Localize(episode, *frame, d.instance);
+        }
+      }
+    }
+    if (Ranked()) {
+      SITENAV_ASSIGN_OR_RETURN(const double score, Relevance(episode, *frame, truth));
+      SITENAV_RETURN_IF_ERROR(UpdateValue(episode, depth_only, v1::VALUE_LAYER_SCENE_TARGET, score, nullptr));
+      for (const v1::VisibleInstance& v : truth.visible()) {
+        if (!closed_.count(v.instance_id()) || v.pixel_count() < detector_->min_pixel_count()) continue;
+        // VLION's object-target layer: the proxy has no patch scores yet, so the frame's score is used.
+        SITENAV_RETURN_IF_ERROR(UpdateValue(episode, depth_only, v1::VALUE_LAYER_OBJECT_TARGET, score, &v));
+      }
+    }
+    for (const v1::VisibleInstance& v : truth.visible()) {
+      if (closed_.count(v.instance_id()) && v.pixel_count() >= detector_->min_pixel_count() && InDepthRange(v)) {
+        objects_[v.instance_id()] = Localize(episode, *frame, v);
+      }
+    }
+    // Provisional failure mode, kept right if the step budget ends the episode before the next step.
+    episode.result()->set_failure_mode(ProvisionalFailure(episode));
+    return absl::OkStatus();
+  }
+
+  v1::FailureMode ProvisionalFailure(EpisodeContext& episode) const {
+    if (locked_) return locked_->false_positive ? v1::FAILURE_MODE_FALSE_POSITIVE : v1::FAILURE_MODE_UNSPECIFIED;
+    return episode.result()->metrics().target_seen() ? v1::FAILURE_MODE_FALSE_NEGATIVE
+                                                     : v1::FAILURE_MODE_NOT_ENCOUNTERED;
+  }
+
+  bool InDepthRange(const v1::VisibleInstance& v) const {
+    return v.min_depth_m() > 0 && (camera_.max_depth_m() <= 0 || v.min_depth_m() < camera_.max_depth_m() - 0.05);
+  }
+
+  // The instance's box centre at its nearest depth, in the world at floor height.
+  Eigen::Vector3d Localize(const EpisodeContext& episode, const v1::CameraFrame& frame,
+                           const v1::VisibleInstance& v) const {
+    const v1::CameraIntrinsics& k = frame.intrinsics();
+    const double u = 0.5 * (v.box().x_min_px() + v.box().x_max_px());
+    const double r = 0.5 * (v.box().y_min_px() + v.box().y_max_px());
+    const double depth = v.min_depth_m();  // InDepthRange
+    const Eigen::Vector3d in_camera((u - k.cx_px()) / k.fx_px() * depth, (r - k.cy_px()) / k.fy_px() * depth, depth);
+    Eigen::Vector3d world = FromProto(frame.camera_pose()) * in_camera;
+    world.z() = FloorZ(episode);
+    return world;
+  }
+
+  absl::StatusOr<double> Relevance(EpisodeContext& episode, const v1::CameraFrame& frame,
+                                   const v1::FrameGroundTruth& truth) {
+    const double pixels = std::max(1.0, double(frame.intrinsics().width_px()) * frame.intrinsics().height_px());
+    if (!use_vlm_ || !frame.has_rgb()) return SemanticRelevance(truth, target_, object_categories_, pixels);
+    v1::ScoreRelevanceRequest request;
+    *request.mutable_image() = frame.rgb();
+    request.set_target(target_);
+    request.set_prompt(v1::RELEVANCE_PROMPT_SCENE_TARGET);
+    v1::ScoreRelevanceResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "vlm", "ScoreRelevance", *episode.services().vlm,
+                                 &v1::VlmService::StubInterface::ScoreRelevance, request, &response,
+                                 episode.services().vlm_timeout));
+    episode.RecordVlmCall(response.call());
+    if (response.call().backend_kind() == v1::VLM_BACKEND_KIND_BASELINE) {
+      // No image-text model behind the proxy: it would answer 0 every time. Stop asking and rendering RGB.
+      use_vlm_ = false;
+      observe_.clear_modalities();
+      observe_.add_modalities(v1::MODALITY_DEPTH);
+    } else if (response.call().outcome() != v1::VLM_OUTCOME_FALLBACK) {
+      return std::clamp(response.score(), 0.0, 1.0);
+    }
+    return SemanticRelevance(truth, target_, object_categories_, pixels);
+  }
+
+  absl::Status UpdateValue(EpisodeContext& episode, const v1::CameraFrame& frame, v1::ValueLayer layer, double score,
+                           const v1::VisibleInstance* object) {
+    v1::UpdateValueMapRequest request;
+    request.set_session_id(map_id_);
+    request.set_layer(layer);
+    request.set_score(score);
+    *request.mutable_frame() = frame;
+    request.set_floor_z_m(FloorZ(episode));
+    if (camera_.max_depth_m() > 0) request.set_max_range_m(camera_.max_depth_m());
+    if (object != nullptr) {
+      const double fx = frame.intrinsics().fx_px(), cx = frame.intrinsics().cx_px();
+      const double left = std::atan((object->box().x_min_px() - cx) / fx);
+      const double right = std::atan((object->box().x_max_px() - cx) / fx);
+      request.set_object_id(absl::StrCat(object->instance_id()));
+      // Image x grows to the right, azimuth counter-clockwise: the sign flips.
+      request.set_object_azimuth_rad(-0.5 * (left + right));
+      request.set_object_sector_rad(std::max(0.0, right - left));
+    }
+    v1::UpdateValueMapResponse response;
+    return Call(episode, "mapping", "UpdateValueMap", *episode.services().mapping,
+                &v1::MappingService::StubInterface::UpdateValueMap, request, &response, episode.services().call_timeout);
+  }
+
+  // ---------------------------------------------------------------------------------------------------
+  // Decisions.
+
+  absl::StatusOr<PolicyActions> Decide(EpisodeContext& episode) {
+    v1::Action action = v1::ACTION_TURN_LEFT;
+    if (locked_) {
+      SITENAV_ASSIGN_OR_RETURN(action, Approach(episode));
+    } else if (turns_left_ > 0) {
+      --turns_left_;
+    } else {
+      SITENAV_ASSIGN_OR_RETURN(action, Explore(episode));
+    }
+    if (action == v1::ACTION_STOP) return Finish(episode);
+    v1::StepResponse response;
+    SITENAV_ASSIGN_OR_RETURN(response, episode.Step({action}, &observe_, true));
+    for (const v1::ActionResult& r : response.results()) {
+      if (r.action() != v1::ACTION_OPEN) continue;
+      // Tried once: opened or not, the object is no candidate any more.
+      closed_.erase(waypoint_ ? waypoint_->object_id : 0);
+      closed_.erase(r.opened_instance_id());
+      if (waypoint_ && waypoint_->object_id) objects_.erase(waypoint_->object_id);
+      objects_.erase(r.opened_instance_id());
+      waypoint_.reset();
+    }
+    SITENAV_RETURN_IF_ERROR(Observe(episode, response.observation(), response.ground_truth()));
+    return PolicyActions{};
+  }
+
+  absl::StatusOr<v1::Action> Approach(EpisodeContext& episode) {
+    *episode.pending_step()->mutable_waypoint() = ToPoint(goal_);
+    const Eigen::Vector3d here = Here(episode);
+    if (DistanceXy(here, goal_) <= kStopFraction * episode.success_distance_m() || ++approach_steps_ > kApproachStepLimit) {
+      return v1::ACTION_STOP;
+    }
+    SITENAV_ASSIGN_OR_RETURN(const std::vector<Eigen::Vector3d> path, PathTowards(episode, goal_));
+    // Unreachable, or as near as the navmesh gets: stop where it is (VLFM stops at the object too).
+    if (path.size() < 2 || DistanceXy(path.back(), here) < 0.15) return v1::ACTION_STOP;
+    return Follow(episode, path);
+  }
+
+  // A path to `point`, or to the navigable point nearest it along the line from the robot.
+  absl::StatusOr<std::vector<Eigen::Vector3d>> PathTowards(EpisodeContext& episode, const Eigen::Vector3d& point) {
+    const Eigen::Vector3d here = Here(episode);
+    const double length = DistanceXy(here, point);
+    for (double back = 0.0; back <= 1.5 && back < length; back += 0.5) {
+      const Eigen::Vector3d p = point + (here - point).normalized() * back;
+      SITENAV_ASSIGN_OR_RETURN(std::vector<Eigen::Vector3d> path,
+                               episode.ShortestPath(episode.state().pose().position(), ToPoint(p)));
+      if (!path.empty()) return path;
+    }
+    return std::vector<Eigen::Vector3d>{};
+  }
+
+  v1::Action Follow(const EpisodeContext& episode, const std::vector<Eigen::Vector3d>& path) const {
+    ExpertParams params;
+    const double step_m = episode.profile().action_space().forward_step_m();
+    params.point_spacing_m = step_m > 0 ? step_m : 0.25;
+    const DiscreteAction a = ExpertAction(path, Here(episode), Heading(episode.state().pose()), params);
+    // The rule never stops on a non-empty path; an empty one means we are there.
+    return a == DiscreteAction::kStop ? v1::ACTION_TURN_LEFT : ToAction(a);
+  }
+
+  absl::StatusOr<v1::Action> Explore(EpisodeContext& episode) {
+    SITENAV_ASSIGN_OR_RETURN(std::vector<Waypoint> candidates, Candidates(episode));
+    const Eigen::Vector3d here = Here(episode);
+    if (waypoint_) {
+      ++waypoint_->steps;
+      bool keep = waypoint_->steps <= kWaypointStepLimit;
+      if (waypoint_->object_id == 0) {
+        // Follow the pursued frontier as it moves; drop it once reached or gone.
+        const Waypoint* same = nullptr;
+        for (const Waypoint& c : candidates) {
+          if (c.object_id == 0 && DistanceXy(c.point, waypoint_->point) < kSameFrontierM &&
+              (same == nullptr || DistanceXy(c.point, waypoint_->point) < DistanceXy(same->point, waypoint_->point))) {
+            same = &c;
+          }
+        }
+        if (same == nullptr) {
+          keep = false;
+        } else {
+          waypoint_->point = same->point;
+          waypoint_->value = same->value;
+        }
+        if (DistanceXy(here, waypoint_->point) < kReachedM) keep = false;
+      } else if (!closed_.count(waypoint_->object_id)) {
+        keep = false;
+      }
+      if (!keep) {
+        Drop(*waypoint_);  // reached, gone or unreachable in practice
+        waypoint_.reset();
+      } else if (Ranked() && !candidates.empty() && Best(candidates).value > waypoint_->value + kSwitchMargin) {
+        waypoint_.reset();  // a much better one: switch, but this one stays a candidate
+      }
+    }
+    if (waypoint_ && waypoint_->object_id != 0) {
+      const Eigen::Vector3d object = waypoint_->point;
+      if (DistanceXy(here, object) <= 0.9 * episode.profile().action_space().open_reach_m()) {
+        // In reach: face it, then OPEN (seed 003).
+        const Eigen::Vector2d to = (object - here).head<2>();
+        double bearing = std::atan2(to.y(), to.x()) - Heading(episode.state().pose());
+        bearing = std::atan2(std::sin(bearing), std::cos(bearing));
+        *episode.pending_step()->mutable_waypoint() = ToPoint(object);
+        if (std::abs(bearing) > 0.5 * episode.profile().action_space().turn_angle_rad() + 0.1) {
+          return bearing > 0 ? v1::ACTION_TURN_LEFT : v1::ACTION_TURN_RIGHT;
+        }
+        return v1::ACTION_OPEN;
+      }
+    }
+    std::vector<Eigen::Vector3d> path;
+    if (waypoint_) {
+      SITENAV_ASSIGN_OR_RETURN(path, PathTowards(episode, waypoint_->point));
+      if (path.size() < 2) {
+        Drop(*waypoint_);
+        waypoint_.reset();
+      }
+    }
+    for (int attempt = 0; !waypoint_ && attempt < kPathAttempts && !candidates.empty(); ++attempt) {
+      const Waypoint choice = Best(candidates);
+      candidates.erase(std::find_if(candidates.begin(), candidates.end(), [&](const Waypoint& c) {
+        return c.point == choice.point && c.object_id == choice.object_id;
+      }));
+      SITENAV_ASSIGN_OR_RETURN(path, PathTowards(episode, choice.point));
+      if (path.size() < 2) {
+        Drop(choice);
+        continue;
+      }
+      waypoint_ = choice;
+    }
+    if (!waypoint_) return v1::ACTION_STOP;  // nothing left to explore
+    *episode.pending_step()->mutable_waypoint() = ToPoint(waypoint_->point);
+    return Follow(episode, path);
+  }
+
+  void Drop(const Waypoint& w) {
+    if (w.object_id == 0) {
+      visited_.push_back(w.point);
+    } else {
+      closed_.erase(w.object_id);
+      objects_.erase(w.object_id);
+    }
+  }
+
+  // Frontiers not yet visited and, on interactive search, the closed objects seen, with their values.
+  absl::StatusOr<std::vector<Waypoint>> Candidates(EpisodeContext& episode) {
+    v1::GetFrontiersRequest request;
+    request.set_session_id(map_id_);
+    request.mutable_region()->set_floor_z_m(FloorZ(episode));
+    *request.mutable_robot_position() = episode.state().pose().position();
+    request.set_value_source(value_source_);
+    *request.mutable_fusion() = agent_.exploration().fusion();
+    v1::GetFrontiersResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "GetFrontiers", *episode.services().mapping,
+                                 &v1::MappingService::StubInterface::GetFrontiers, request, &response,
+                                 episode.services().call_timeout));
+    episode.pending_step()->set_frontier_count(static_cast<uint32_t>(response.frontiers_size()));
+    std::vector<Waypoint> out;
+    for (const v1::FrontierCluster& f : response.frontiers()) {
+      const Eigen::Vector3d p = FromProto(f.midpoint());
+      const bool visited = std::any_of(visited_.begin(), visited_.end(),
+                                       [&](const Eigen::Vector3d& v) { return DistanceXy(v, p) < kReachedM; });
+      if (!visited) out.push_back({p, f.value(), f.distance_m()});
+    }
+    const Eigen::Vector3d here = Here(episode);
+    for (const auto& [id, point] : objects_) {
+      if (!closed_.count(id)) continue;
+      Waypoint w{point, 0.0, DistanceXy(here, point), id};
+      if (Ranked()) {
+        SITENAV_ASSIGN_OR_RETURN(w.value, ValueAt(episode, point));
+      }
+      out.push_back(w);
+    }
+    return out;
+  }
+
+  // The highest value of the exploration's value map within 0.5 m of `point` (0 where unobserved).
+  absl::StatusOr<double> ValueAt(EpisodeContext& episode, const Eigen::Vector3d& point) {
+    v1::GetValueMapRequest request;
+    request.set_session_id(map_id_);
+    request.set_layer(value_source_ == v1::FRONTIER_VALUE_SOURCE_INTEGRATED ? v1::VALUE_LAYER_INTEGRATED
+                                                                            : v1::VALUE_LAYER_SCENE_TARGET);
+    request.mutable_region()->set_floor_z_m(FloorZ(episode));
+    const Eigen::Vector3d half(0.5, 0.5, 0.0);
+    ToProto(Eigen::AlignedBox3d(point - half, point + half), request.mutable_region()->mutable_crop());
+    *request.mutable_robot_position() = episode.state().pose().position();
+    *request.mutable_fusion() = agent_.exploration().fusion();
+    v1::GetValueMapResponse response;
+    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "GetValueMap", *episode.services().mapping,
+                                 &v1::MappingService::StubInterface::GetValueMap, request, &response,
+                                 episode.services().call_timeout));
+    double best = 0.0;
+    for (const float v : response.values().values()) {
+      if (std::isfinite(v)) best = std::max(best, static_cast<double>(v));
+    }
+    return best;
+  }
+
+  // Nearest first for the frontier agent (VLION's Greedy on interactive search); highest value first,
+  // then nearest, for the value-map agent.
+  Waypoint Best(const std::vector<Waypoint>& candidates) const {
+    return *std::min_element(candidates.begin(), candidates.end(), [&](const Waypoint& a, const Waypoint& b) {
+      if (Ranked() && a.value != b.value) return a.value > b.value;
+      return a.distance_m < b.distance_m;
+    });
+  }
+
+  // STOP: the failure mode this ending would have (seed 001), and the map session closed.
+  absl::StatusOr<PolicyActions> Finish(EpisodeContext& episode) {
+    v1::FailureMode mode = ProvisionalFailure(episode);
+    if (!locked_) {
+      // Nothing left to explore. Ground truth only decides the label: stopping by luck inside the
+      // success distance is a success, not a failure.
+      SITENAV_ASSIGN_OR_RETURN(const double d, episode.GeodesicDistance(episode.state().pose().position()));
+      if (d < episode.success_distance_m()) mode = v1::FAILURE_MODE_UNSPECIFIED;
+    }
+    episode.result()->set_failure_mode(mode);
+    CloseMap();
+    return PolicyActions{v1::ACTION_STOP};
+  }
+
+  static v1::Point3 ToPoint(const Eigen::Vector3d& p) {
+    v1::Point3 out;
+    ToProto(p, &out);
+    return out;
+  }
+
+  const v1::AgentSpec agent_;
+  const v1::TaskKind task_;
+  v1::FrontierValueSource value_source_;
+  std::string target_;
+  std::vector<std::string> object_categories_;
+  v1::CameraSpec camera_;
+  v1::ObservationSpec observe_;
+  bool use_vlm_ = false;
+  std::optional<SimulatedDetector> detector_;
+  uint32_t turns_left_ = 0;
+  // The detection being approached and its estimated position.
+  std::optional<TargetDetection> locked_;
+  Eigen::Vector3d goal_ = Eigen::Vector3d::Zero();
+  uint32_t approach_steps_ = 0;
+  std::optional<Waypoint> waypoint_;
+  std::vector<Eigen::Vector3d> visited_;
+  // Interactive: closed openable instances, and those seen with their estimated positions.
+  std::set<uint32_t> closed_;
+  std::map<uint32_t, Eigen::Vector3d> objects_;
+  // The mapping session, deleted at STOP or when the policy goes away.
+  std::shared_ptr<v1::MappingService::StubInterface> mapping_;
+  std::string map_id_;
+  absl::Duration map_timeout_ = absl::Seconds(30);
+};
+
+}  // namespace
+
+double SemanticRelevance(const v1::FrameGroundTruth& frame, const std::string& target,
+                         const std::vector<std::string>& object_categories, double image_pixels) {
+  double target_px = 0.0, object_px = 0.0;
+  for (const v1::VisibleInstance& v : frame.visible()) {
+    if (SameCategory(v.category(), target)) {
+      target_px += v.pixel_count();
+    } else if (std::any_of(object_categories.begin(), object_categories.end(),
+                           [&](const std::string& c) { return SameCategory(c, v.category()); })) {
+      object_px += v.pixel_count();
+    }
+  }
+  const double pixels = std::max(1.0, image_pixels);
+  if (target_px > 0) return 0.5 + 0.5 * std::min(1.0, std::sqrt(target_px / pixels / 0.01));
+  return 0.4 * std::min(1.0, object_px / pixels / 0.25);
+}
+
+absl::StatusOr<std::unique_ptr<Policy>> MakeObjectSearchPolicy(const v1::AgentSpec& agent, v1::TaskKind task) {
+  if (agent.kind() != v1::AGENT_KIND_FRONTIER && agent.kind() != v1::AGENT_KIND_VALUE_MAP) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("agent.kind: ", v1::AgentKind_Name(agent.kind()), " is not an object-search agent"));
+  }
+  if (task != v1::TASK_KIND_OBJECT_NAV && task != v1::TASK_KIND_INTERACTIVE_OBJECT_NAV) {
+    return absl::InvalidArgumentError(absl::StrCat("agent.kind: ", v1::AgentKind_Name(agent.kind()), " does not run ",
+                                                   v1::TaskKind_Name(task), " episodes"));
+  }
+  SITENAV_RETURN_IF_ERROR(ValidateDetectorConfig(agent.detector()));
+  if (agent.kind() == v1::AGENT_KIND_VALUE_MAP &&
+      agent.exploration().value_source() == v1::FRONTIER_VALUE_SOURCE_NONE) {
+    return absl::InvalidArgumentError(
+        "agent.exploration.value_source: NONE leaves the value-map agent without values (use AGENT_KIND_FRONTIER)");
+  }
+  return std::make_unique<ObjectSearchPolicy>(agent, task);
+}
+
+}  // namespace sitenav::orchestrator

@@ -1,0 +1,440 @@
+// OrchestratorService over gRPC, with real sitenav-bim and sitenav-sim processes on loopback and the
+// sample building: an expert inspection H105 -> H205 to COMPLETED with gap-free, replayable events, its
+// steps, record and maps; cancelling running and queued episodes; validation errors naming the field;
+// idempotent creation; records surviving a restart of the service and in-flight ones reported FAILED
+// (restarted); a simulator killed mid-episode ends it FAILED naming "sim", and the next one succeeds.
+#include "services/orchestrator/orchestrator_service.h"
+
+#include <csignal>
+#include <filesystem>
+
+#include "absl/time/clock.h"
+#include "common/bim_client.h"
+#include "common/client.h"
+#include "common/file.h"
+#include "common/image_proto.h"
+#include "grpcpp/client_context.h"
+#include "grpcpp/create_channel.h"
+#include "gtest/gtest.h"
+#include "opencv2/core.hpp"
+#include "prometheus/registry.h"
+#include "prometheus/text_serializer.h"
+#include "tests/support/in_process_server.h"
+#include "tests/support/service_process.h"
+
+namespace sitenav::orchestrator {
+namespace {
+
+namespace fs = std::filesystem;
+using sitenav::testing::InProcessServer;
+using sitenav::testing::ServiceProcess;
+
+class OrchestratorServiceTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    bim_ = new ServiceProcess();
+    ASSERT_TRUE(bim_->Start("sitenav-bim").ok()) << bim_->Stderr();
+    auto stub = v1::BimService::NewStub(grpc::CreateChannel(bim_->grpc_address(), grpc::InsecureChannelCredentials()));
+    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
+    ASSERT_TRUE(bytes.ok()) << bytes.status();
+    v1::IngestOptions options;
+    options.set_skip_floor_plans(true);
+    auto result = UploadIfc(*stub, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
+    ASSERT_TRUE(result.ok()) << result.status();
+    building_id_ = new std::string(result->building().building_id());
+    sim_ = new std::unique_ptr<ServiceProcess>();
+    StartSim(0);
+  }
+  static void TearDownTestSuite() {
+    delete sim_;
+    delete bim_;
+    delete building_id_;
+  }
+
+  // Starts the simulator (on `port`; 0 = a free one).
+  static void StartSim(int port) {
+    *sim_ = std::make_unique<ServiceProcess>();
+    std::vector<std::string> args = {"--bim_addr=" + bim_->grpc_address()};
+    if (port != 0) args.push_back("--grpc_port=" + std::to_string(port));
+    ASSERT_TRUE((*sim_)->Start("sitenav-sim", args).ok()) << (*sim_)->Stderr();
+  }
+
+  void SetUp() override {
+    data_dir_ = fs::path(::testing::TempDir()) /
+                ("orchestrator_" + std::to_string(::getpid()) + "_" +
+                 ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(data_dir_);
+  }
+  void TearDown() override {
+    server_.reset();
+    service_.reset();
+    fs::remove_all(data_dir_);
+  }
+
+  // A service over data_dir_ serving on loopback.
+  void StartService(int max_parallel = 2) {
+    server_.reset();
+    service_.reset();
+    OrchestratorServiceOptions options;
+    options.data_dir = data_dir_;
+    options.max_parallel_episodes = max_parallel;
+    options.peers = {{"bim", bim_->grpc_address()}, {"sim", (*sim_)->grpc_address()}};
+    options.call_timeout = absl::Seconds(20);
+    options.peer_wait = absl::Seconds(5);
+    registry_ = std::make_shared<prometheus::Registry>();
+    service_ = std::make_unique<OrchestratorServiceImpl>(options, registry_.get());
+    ASSERT_TRUE(service_->Open().ok());
+    server_ = std::make_unique<InProcessServer>(std::vector<grpc::Service*>{service_.get()});
+    stub_ = v1::OrchestratorService::NewStub(server_->channel());
+  }
+
+  static v1::CreateEpisodeRequest Inspection(const std::string& id, const std::string& from = "H105",
+                                             const std::string& to = "H205") {
+    v1::CreateEpisodeRequest request;
+    request.set_episode_id(id);
+    v1::EpisodeSpec* spec = request.mutable_spec();
+    spec->set_task(v1::TASK_KIND_INSPECTION_ROUTE);
+    spec->set_building_id(*building_id_);
+    spec->set_start_code(from);
+    spec->set_target_code(to);
+    spec->set_seed(11);
+    request.mutable_agent()->set_kind(v1::AGENT_KIND_EXPERT);
+    return request;
+  }
+
+  // A short point goal along the ground-floor corridor.
+  static v1::CreateEpisodeRequest PointGoal(const std::string& id) {
+    v1::CreateEpisodeRequest request;
+    request.set_episode_id(id);
+    v1::EpisodeSpec* spec = request.mutable_spec();
+    spec->set_task(v1::TASK_KIND_OBJECT_NAV);
+    spec->set_building_id(*building_id_);
+    spec->mutable_start_position()->set_x_m(4.0);
+    spec->mutable_start_position()->set_y_m(7.5);
+    v1::EpisodeGoal* goal = spec->add_goals();
+    goal->mutable_position()->set_x_m(9.0);
+    goal->mutable_position()->set_y_m(7.5);
+    request.mutable_agent()->set_kind(v1::AGENT_KIND_EXPERT);
+    return request;
+  }
+
+  grpc::Status Create(const v1::CreateEpisodeRequest& request, v1::Episode* episode = nullptr) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(10));
+    v1::CreateEpisodeResponse response;
+    grpc::Status status = stub_->CreateEpisode(&context, request, &response);
+    if (episode) *episode = response.episode();
+    return status;
+  }
+
+  // Every event of the stream; `on_event` sees each as it arrives.
+  std::vector<v1::EpisodeEvent> Watch(const std::string& id, uint64_t after = 0, bool skip_steps = false,
+                                      const std::function<void(const v1::EpisodeEvent&)>& on_event = nullptr,
+                                      grpc::Status* status = nullptr) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(240));
+    v1::WatchEpisodeRequest request;
+    request.set_episode_id(id);
+    request.set_after_sequence(after);
+    request.set_skip_steps(skip_steps);
+    auto reader = stub_->WatchEpisode(&context, request);
+    std::vector<v1::EpisodeEvent> events;
+    v1::WatchEpisodeResponse message;
+    while (reader->Read(&message)) {
+      if (on_event) on_event(message.event());
+      events.push_back(message.event());
+    }
+    grpc::Status finish = reader->Finish();
+    if (status) *status = finish;
+    EXPECT_TRUE(finish.ok() || status) << finish.error_message();
+    return events;
+  }
+
+  v1::Episode Get(const std::string& id) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(10));
+    v1::GetEpisodeRequest request;
+    request.set_episode_id(id);
+    v1::GetEpisodeResponse response;
+    EXPECT_TRUE(stub_->GetEpisode(&context, request, &response).ok());
+    return response.episode();
+  }
+
+  v1::Episode Cancel(const std::string& id) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(30));
+    v1::CancelEpisodeRequest request;
+    request.set_episode_id(id);
+    v1::CancelEpisodeResponse response;
+    EXPECT_TRUE(stub_->CancelEpisode(&context, request, &response).ok());
+    return response.episode();
+  }
+
+  static ServiceProcess* bim_;
+  static std::unique_ptr<ServiceProcess>* sim_;
+  static std::string* building_id_;
+  fs::path data_dir_;
+  std::shared_ptr<prometheus::Registry> registry_;
+  std::unique_ptr<OrchestratorServiceImpl> service_;
+  std::unique_ptr<InProcessServer> server_;
+  std::unique_ptr<v1::OrchestratorService::Stub> stub_;
+};
+
+ServiceProcess* OrchestratorServiceTest::bim_ = nullptr;
+std::unique_ptr<ServiceProcess>* OrchestratorServiceTest::sim_ = nullptr;
+std::string* OrchestratorServiceTest::building_id_ = nullptr;
+
+TEST_F(OrchestratorServiceTest, InspectionRunsToCompletionWithGapFreeReplayableEvents) {
+  StartService();
+  v1::Episode created;
+  const absl::Time start = absl::Now();
+  ASSERT_TRUE(Create(Inspection("inspect-1"), &created).ok());
+  EXPECT_LT(absl::Now() - start, absl::Seconds(2)) << "CreateEpisode returns at once";
+  EXPECT_EQ(created.episode_id(), "inspect-1");
+  EXPECT_TRUE(created.state() == v1::EPISODE_STATE_QUEUED || created.state() == v1::EPISODE_STATE_RUNNING);
+
+  const std::vector<v1::EpisodeEvent> events = Watch("inspect-1");
+  ASSERT_GE(events.size(), 5u);
+  for (size_t i = 0; i < events.size(); ++i) {
+    ASSERT_EQ(events[i].sequence(), i + 1) << "gap-free from 1";
+    EXPECT_EQ(events[i].episode_id(), "inspect-1");
+  }
+  EXPECT_EQ(events[0].state_changed().state(), v1::EPISODE_STATE_QUEUED);
+  EXPECT_EQ(events[1].state_changed().state(), v1::EPISODE_STATE_RUNNING);
+  ASSERT_TRUE(events.back().has_finished());
+  EXPECT_EQ(events[events.size() - 2].state_changed().state(), v1::EPISODE_STATE_COMPLETED);
+  const v1::EpisodeResult& result = events.back().finished();
+  EXPECT_TRUE(result.metrics().success()) << result.error().message();
+  EXPECT_GT(result.metrics().spl(), 0.6);
+  size_t steps = 0;
+  for (const auto& e : events) steps += e.has_step() ? 1 : 0;
+  EXPECT_EQ(steps, result.metrics().steps());
+
+  // Replay from a sequence number; without steps.
+  const std::vector<v1::EpisodeEvent> tail = Watch("inspect-1", 5);
+  ASSERT_EQ(tail.size(), events.size() - 5);
+  EXPECT_EQ(tail.front().sequence(), 6u);
+  EXPECT_TRUE(tail.back().has_finished());
+  const std::vector<v1::EpisodeEvent> summary = Watch("inspect-1", 0, /*skip_steps=*/true);
+  ASSERT_EQ(summary.size(), events.size() - steps);
+  for (const auto& e : summary) EXPECT_FALSE(e.has_step());
+
+  const v1::Episode episode = Get("inspect-1");
+  EXPECT_EQ(episode.state(), v1::EPISODE_STATE_COMPLETED);
+  EXPECT_EQ(episode.steps_done(), result.metrics().steps());
+  EXPECT_GT(episode.end_time_unix_s(), episode.start_time_unix_s());
+  EXPECT_TRUE(fs::exists(data_dir_ / episode.result().artifacts().record_path()));
+  ASSERT_FALSE(episode.result().artifacts().top_down_map_path().empty());
+  EXPECT_TRUE(fs::exists(data_dir_ / episode.result().artifacts().top_down_map_path()));
+
+  // The step trace in pages.
+  size_t paged = 0;
+  std::string token;
+  do {
+    grpc::ClientContext context;
+    v1::ListEpisodeStepsRequest request;
+    request.set_episode_id("inspect-1");
+    request.set_page_size(40);
+    request.set_page_token(token);
+    v1::ListEpisodeStepsResponse response;
+    ASSERT_TRUE(stub_->ListEpisodeSteps(&context, request, &response).ok());
+    for (const auto& s : response.steps()) EXPECT_EQ(s.step_index(), paged++);
+    token = response.next_page_token();
+  } while (!token.empty());
+  EXPECT_EQ(paged, steps);
+
+  // The route climbs a floor: one map per storey, each a decodable PNG.
+  {
+    grpc::ClientContext context;
+    v1::GetEpisodeMapRequest request;
+    request.set_episode_id("inspect-1");
+    v1::GetEpisodeMapResponse response;
+    ASSERT_TRUE(stub_->GetEpisodeMap(&context, request, &response).ok());
+    ASSERT_EQ(response.maps_size(), 2);
+    EXPECT_LT(response.maps(0).storey_index(), response.maps(1).storey_index());
+    for (const auto& map : response.maps()) {
+      auto image = ImageToMat(map.image());
+      ASSERT_TRUE(image.ok()) << image.status();
+      EXPECT_GT(image->cols, 100);
+    }
+  }
+
+  // Idempotent creation: the same request again is the same episode; a different one under the id is not.
+  v1::Episode again;
+  ASSERT_TRUE(Create(Inspection("inspect-1"), &again).ok());
+  EXPECT_EQ(again.state(), v1::EPISODE_STATE_COMPLETED);
+  EXPECT_EQ(again.create_time_unix_s(), created.create_time_unix_s());
+  EXPECT_EQ(Create(Inspection("inspect-1", "H105", "H105")).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+
+  {
+    grpc::ClientContext context;
+    v1::ListEpisodesRequest request;
+    request.set_state(v1::EPISODE_STATE_COMPLETED);
+    request.set_agent_name("expert");
+    v1::ListEpisodesResponse response;
+    ASSERT_TRUE(stub_->ListEpisodes(&context, request, &response).ok());
+    ASSERT_EQ(response.episodes_size(), 1);
+    EXPECT_EQ(response.episodes(0).episode_id(), "inspect-1");
+  }
+  // Metrics: the completed episode is counted with its task and agent kind.
+  const std::string text = prometheus::TextSerializer().Serialize(registry_->Collect());
+  EXPECT_NE(text.find("sitenav_orchestrator_episodes_total{agent=\"expert\",state=\"completed\",task=\"inspection_route\"} 1"),
+            std::string::npos)
+      << text.substr(0, 2000);
+  EXPECT_NE(text.find("sitenav_orchestrator_step_seconds_count"), std::string::npos);
+}
+
+TEST_F(OrchestratorServiceTest, CancelsRunningAndQueuedEpisodes) {
+  StartService(/*max_parallel=*/1);
+  ASSERT_TRUE(Create(Inspection("long")).ok());
+  ASSERT_TRUE(Create(Inspection("waiting")).ok());
+  EXPECT_EQ(Get("waiting").state(), v1::EPISODE_STATE_QUEUED);
+  const v1::Episode queued = Cancel("waiting");
+  EXPECT_EQ(queued.state(), v1::EPISODE_STATE_CANCELLED);
+  EXPECT_EQ(queued.start_time_unix_s(), 0) << "it never ran";
+
+  bool cancelled = false;
+  const std::vector<v1::EpisodeEvent> events = Watch("long", 0, false, [&](const v1::EpisodeEvent& e) {
+    if (e.has_step() && e.step().step_index() == 4 && !cancelled) {
+      cancelled = true;
+      EXPECT_EQ(Cancel("long").state(), v1::EPISODE_STATE_CANCELLED);
+    }
+  });
+  ASSERT_TRUE(cancelled);
+  ASSERT_TRUE(events.back().has_finished());
+  EXPECT_EQ(events[events.size() - 2].state_changed().state(), v1::EPISODE_STATE_CANCELLED);
+  EXPECT_LT(events.back().finished().metrics().steps(), 30u);
+  // Cancelling a finished episode changes nothing.
+  EXPECT_EQ(Cancel("long").state(), v1::EPISODE_STATE_CANCELLED);
+  EXPECT_EQ(Watch("waiting").back().finished().metrics().steps(), 0u);
+}
+
+TEST_F(OrchestratorServiceTest, InvalidRequestsNameTheField) {
+  StartService();
+  struct Case {
+    std::function<void(v1::CreateEpisodeRequest&)> mutate;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {[](auto& r) { r.set_episode_id("bad id!"); }, "episode_id"},
+      {[](auto& r) { r.set_episode_id(std::string(129, 'a')); }, "episode_id"},
+      {[](auto& r) { r.set_episode_id(".."); }, "episode_id"},
+      {[](auto& r) { r.mutable_spec()->set_task(v1::TASK_KIND_UNSPECIFIED); }, "spec.task"},
+      {[](auto& r) { r.mutable_spec()->clear_building_id(); }, "spec.building_id"},
+      {[](auto& r) { r.mutable_spec()->set_building_id("not-a-hash"); }, "spec.building_id"},
+      {[](auto& r) { r.mutable_spec()->clear_target_code(); }, "spec.target_code"},
+      {[](auto& r) { r.mutable_spec()->set_max_steps(0); }, "spec.max_steps"},
+      {[](auto& r) { r.mutable_spec()->set_success_distance_m(-1); }, "spec.success_distance_m"},
+      {[](auto& r) { r.mutable_spec()->mutable_start_position()->set_x_m(std::nan("")); }, "spec.start_position"},
+      {[](auto& r) { r.mutable_spec()->mutable_start_rotation()->set_w(3); }, "spec.start_rotation"},
+      {[](auto& r) { r.mutable_spec()->add_goals()->set_radius_m(1); }, "spec.goals[0]"},
+      {[](auto& r) { r.mutable_agent()->set_kind(v1::AGENT_KIND_UNSPECIFIED); }, "agent.kind"},
+      {[](auto& r) { r.mutable_agent()->mutable_vlm()->set_temperature(5); }, "agent.vlm.temperature"},
+      {[](auto& r) { r.mutable_options()->set_timeout_s(0); }, "options.timeout_s"},
+  };
+  for (const Case& c : cases) {
+    v1::CreateEpisodeRequest request = Inspection("");
+    c.mutate(request);
+    const grpc::Status status = Create(request);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.field;
+    EXPECT_EQ(status.error_message().rfind(c.field, 0), 0u) << c.field << ": " << status.error_message();
+  }
+  v1::CreateEpisodeRequest objectnav = PointGoal("");
+  objectnav.mutable_spec()->clear_start_position();
+  EXPECT_EQ(Create(objectnav).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+
+  grpc::ClientContext context;
+  v1::GetEpisodeRequest get;
+  get.set_episode_id("nobody");
+  v1::GetEpisodeResponse response;
+  EXPECT_EQ(stub_->GetEpisode(&context, get, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+  grpc::Status watch;
+  Watch("nobody", 0, false, nullptr, &watch);
+  EXPECT_EQ(watch.error_code(), grpc::StatusCode::NOT_FOUND);
+  grpc::ClientContext list_context;
+  v1::ListEpisodesRequest list;
+  list.set_page_token("garbage");
+  v1::ListEpisodesResponse listed;
+  EXPECT_EQ(stub_->ListEpisodes(&list_context, list, &listed).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  // An agent the runner cannot run for the task is a FAILED episode, not a crash.
+  v1::CreateEpisodeRequest frontier = Inspection("frontier-1");
+  frontier.mutable_agent()->set_kind(v1::AGENT_KIND_FRONTIER);
+  ASSERT_TRUE(Create(frontier).ok());
+  const auto events = Watch("frontier-1");
+  ASSERT_TRUE(events.back().has_finished());
+  EXPECT_EQ(events.back().finished().error().reason(), v1::EPISODE_ERROR_REASON_INVALID_EPISODE);
+}
+
+TEST_F(OrchestratorServiceTest, RecordsSurviveRestartsAndInFlightEpisodesAreReported) {
+  StartService();
+  ASSERT_TRUE(Create(PointGoal("short")).ok());
+  const std::vector<v1::EpisodeEvent> first = Watch("short");
+  ASSERT_TRUE(first.back().finished().metrics().success()) << first.back().finished().error().message();
+  // A shutdown while an episode runs: it ends FAILED (restarted), recorded.
+  ASSERT_TRUE(Create(Inspection("cut")).ok());
+  Watch("cut", 0, false, [&](const v1::EpisodeEvent& e) {
+    if (e.has_step() && e.step().step_index() == 3) service_->Shutdown();
+  });
+  // A record an earlier process left RUNNING.
+  server_.reset();
+  service_.reset();
+  {
+    auto store = EpisodeStore::Open(data_dir_);
+    ASSERT_TRUE(store.ok());
+    v1::Episode crashed;
+    crashed.set_episode_id("crashed");
+    crashed.set_state(v1::EPISODE_STATE_RUNNING);
+    crashed.set_create_time_unix_s(1);
+    ASSERT_TRUE((*store)->Save(crashed).ok());
+  }
+  StartService();
+  const v1::Episode short_again = Get("short");
+  EXPECT_EQ(short_again.state(), v1::EPISODE_STATE_COMPLETED);
+  EXPECT_TRUE(short_again.result().metrics().success());
+  const std::vector<v1::EpisodeEvent> replay = Watch("short");
+  ASSERT_EQ(replay.size(), first.size());
+  EXPECT_EQ(replay.back().sequence(), first.back().sequence());
+  for (const char* id : {"cut", "crashed"}) {
+    const v1::Episode e = Get(id);
+    EXPECT_EQ(e.state(), v1::EPISODE_STATE_FAILED) << id;
+    EXPECT_EQ(e.result().error().reason(), v1::EPISODE_ERROR_REASON_ORCHESTRATOR_RESTARTED) << id;
+    const auto events = Watch(id);
+    ASSERT_FALSE(events.empty()) << id;
+    EXPECT_TRUE(events.back().has_finished()) << id;
+    for (size_t i = 0; i < events.size(); ++i) EXPECT_EQ(events[i].sequence(), i + 1) << id;
+  }
+  grpc::ClientContext context;
+  v1::ListEpisodesRequest request;
+  request.set_page_size(2);
+  v1::ListEpisodesResponse response;
+  ASSERT_TRUE(stub_->ListEpisodes(&context, request, &response).ok());
+  EXPECT_EQ(response.episodes_size(), 2);
+  EXPECT_EQ(response.episodes(0).episode_id(), "cut") << "newest first";
+  EXPECT_FALSE(response.next_page_token().empty());
+}
+
+TEST_F(OrchestratorServiceTest, KilledSimulatorFailsTheEpisodeAndTheNextSucceeds) {
+  StartService();
+  ASSERT_TRUE(Create(Inspection("killed")).ok());
+  const int port = (*sim_)->grpc_port();
+  const absl::Time start = absl::Now();
+  const auto events = Watch("killed", 0, false, [&](const v1::EpisodeEvent& e) {
+    if (e.has_step() && e.step().step_index() == 10) (*sim_)->Signal(SIGKILL);
+  });
+  EXPECT_LT(absl::Now() - start, absl::Seconds(90)) << "a dead simulator must not hold the episode";
+  ASSERT_TRUE(events.back().has_finished());
+  const v1::EpisodeError& error = events.back().finished().error();
+  EXPECT_EQ(Get("killed").state(), v1::EPISODE_STATE_FAILED);
+  EXPECT_EQ(error.service(), "sim") << error.message();
+  EXPECT_EQ(error.reason(), v1::EPISODE_ERROR_REASON_DOWNSTREAM_UNAVAILABLE) << error.message();
+
+  (*sim_)->WaitForExit(absl::Seconds(5));
+  StartSim(port);
+  ASSERT_TRUE(Create(Inspection("after")).ok());
+  const auto after = Watch("after");
+  ASSERT_TRUE(after.back().has_finished());
+  EXPECT_TRUE(after.back().finished().metrics().success()) << after.back().finished().error().message();
+}
+
+}  // namespace
+}  // namespace sitenav::orchestrator
