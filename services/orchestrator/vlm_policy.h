@@ -8,9 +8,10 @@
 // the agent calls STOP.
 //
 // The local goal given in the structured context is the next point of the chosen route inside the
-// current sub-task: points before and beyond each door (BIM doors), the foot and head of each stair
-// flight (BIM stairs), space
-// centres, and the episode's goal at the end. Points are passed once the robot comes near them.
+// current sub-task: points before, in and beyond each door (BIM doors), a line-up point, the foot and
+// head of each stair flight (BIM stairs), space centres, and the episode's goal at the end. Points are
+// passed once the robot comes near them. The runner gives the VLM agent's navigation camera depth and
+// semantics (episode_runner.cc), which only the structured context carries.
 //
 // Answers without actions (fallbacks, a VLM call past its deadline) move nothing; three in a row end
 // the episode FAILED with the VLM named. Not thread-safe: one instance per episode.
@@ -18,6 +19,7 @@
 #define SITENAV_SERVICES_ORCHESTRATOR_VLM_POLICY_H_
 
 #include <deque>
+#include <memory>
 #include <string>
 #include <vector>
 
