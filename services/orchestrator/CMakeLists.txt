@@ -23,3 +23,4 @@ if(SITENAV_BUILD_TESTS)
 endif()
 
 include(episode_sets.cmake)
+include(dataset.cmake)

@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <future>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <utility>
@@ -34,8 +37,49 @@ constexpr uint32_t kApproachStepLimit = 120;
 constexpr double kStopFraction = 0.6;
 // Candidates tried for a path per waypoint choice.
 constexpr int kPathAttempts = 6;
+// While a frontier is pursued, the frontiers are recomputed every this many steps (GetFrontiers rebuilds
+// the floor's grid: the costliest call of a step); a reached or dropped waypoint recomputes them at once.
+constexpr uint32_t kFrontierRefreshSteps = 4;
+// Largest pixel stride of the depth frames given to the map.
+constexpr uint32_t kMaxDepthStride = 4;
 
 using PolicyActions = std::vector<v1::Action>;
+
+// The depth pixel stride whose rays still land at most one voxel apart at `max_range_m` (pixel footprint
+// there: range / fx): finer rays than the map's cells only cost integration time.
+uint32_t DepthStride(const v1::CameraIntrinsics& k, double voxel_m, double max_range_m) {
+  if (k.fx_px() <= 0 || voxel_m <= 0 || max_range_m <= 0) return 1;
+  const double footprint_m = max_range_m / std::max(k.fx_px(), k.fy_px());
+  return static_cast<uint32_t>(std::clamp(std::floor(voxel_m / footprint_m), 1.0, double(kMaxDepthStride)));
+}
+
+// Every `stride`-th pixel of a DEPTH_U16_MM frame (others are passed as they are), intrinsics scaled to
+// match the mapping's convention: pixel index u looks along (u - cx) / fx.
+void DecimateDepth(uint32_t stride, v1::CameraFrame* frame) {
+  const v1::Image& depth = frame->depth();
+  const uint32_t w = depth.width_px(), h = depth.height_px();
+  if (stride <= 1 || depth.encoding() != v1::IMAGE_ENCODING_DEPTH_U16_MM || depth.data().size() != 2ull * w * h) {
+    return;
+  }
+  const uint32_t w2 = (w + stride - 1) / stride, h2 = (h + stride - 1) / stride;
+  std::string data(2ull * w2 * h2, '\0');
+  for (uint32_t r = 0; r < h2; ++r) {
+    for (uint32_t c = 0; c < w2; ++c) {
+      std::memcpy(&data[2ull * (r * w2 + c)], &depth.data()[2ull * (r * stride * w + c * stride)], 2);
+    }
+  }
+  v1::Image* out = frame->mutable_depth();
+  out->set_width_px(w2);
+  out->set_height_px(h2);
+  out->set_data(std::move(data));
+  v1::CameraIntrinsics* k = frame->mutable_intrinsics();
+  k->set_width_px(w2);
+  k->set_height_px(h2);
+  k->set_fx_px(k->fx_px() / stride);
+  k->set_fy_px(k->fy_px() / stride);
+  k->set_cx_px(k->cx_px() / stride);
+  k->set_cy_px(k->cy_px() / stride);
+}
 
 double Heading(const v1::Pose3& pose) {
   const Eigen::Vector3d forward = FromProto(pose.orientation()) * Eigen::Vector3d::UnitX();
@@ -151,6 +195,7 @@ class ObjectSearchPolicy final : public Policy {
     camera_ = *camera;
     observe_.add_camera_names(camera_.name());
     observe_.add_modalities(v1::MODALITY_DEPTH);
+    observe_.set_depth_encoding(v1::IMAGE_ENCODING_DEPTH_U16_MM);  // DecimateDepth's input
     use_vlm_ = Ranked() && episode.services().vlm != nullptr;
     if (use_vlm_) {
       observe_.add_modalities(v1::MODALITY_RGB);
@@ -186,6 +231,7 @@ class ObjectSearchPolicy final : public Policy {
   }
 
   void CloseMap() {
+    if (integration_.valid()) integration_.wait();  // its outcome no longer matters
     if (!mapping_) return;
     grpc::ClientContext context;
     SetDeadline(context, map_timeout_);
@@ -213,17 +259,10 @@ class ObjectSearchPolicy final : public Policy {
     }
     v1::CameraFrame depth_only = *frame;
     depth_only.clear_rgb();
-    {
-      v1::IntegrateDepthRequest request;
-      request.set_session_id(map_id_);
-      *request.mutable_frame() = depth_only;
-      request.set_floor_z_m(FloorZ(episode));
-      request.set_episode_time_s(observation.sim_time_s());
-      v1::IntegrateDepthResponse response;
-      SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "IntegrateDepth", *episode.services().mapping,
-                                   &v1::MappingService::StubInterface::IntegrateDepth, request, &response,
-                                   episode.services().call_timeout));
-    }
+    const double voxel_m = agent_.exploration().map().has_resolution_m() ? agent_.exploration().map().resolution_m() : 0.05;
+    DecimateDepth(DepthStride(frame->intrinsics(), voxel_m, camera_.max_depth_m() > 0 ? camera_.max_depth_m() : 5.0),
+                  &depth_only);
+    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::FrameGroundTruth truth;
     for (const v1::FrameGroundTruth& g : ground_truth) {
       if (g.camera_name() == camera_.name()) truth = g;
@@ -246,11 +285,13 @@ class ObjectSearchPolicy final : public Policy {
     }
     if (Ranked()) {
       SITENAV_ASSIGN_OR_RETURN(const double score, Relevance(episode, *frame, truth));
-      SITENAV_RETURN_IF_ERROR(UpdateValue(episode, depth_only, v1::VALUE_LAYER_SCENE_TARGET, score, nullptr));
+      SITENAV_RETURN_IF_ERROR(
+          UpdateValue(episode, depth_only, frame->intrinsics(), v1::VALUE_LAYER_SCENE_TARGET, score, nullptr));
       for (const v1::VisibleInstance& v : truth.visible()) {
         if (!closed_.count(v.instance_id()) || v.pixel_count() < detector_->min_pixel_count()) continue;
         // VLION's object-target layer: the proxy has no patch scores yet, so the frame's score is used.
-        SITENAV_RETURN_IF_ERROR(UpdateValue(episode, depth_only, v1::VALUE_LAYER_OBJECT_TARGET, score, &v));
+        SITENAV_RETURN_IF_ERROR(
+            UpdateValue(episode, depth_only, frame->intrinsics(), v1::VALUE_LAYER_OBJECT_TARGET, score, &v));
       }
     }
     for (const v1::VisibleInstance& v : truth.visible()) {
@@ -260,6 +301,33 @@ class ObjectSearchPolicy final : public Policy {
     }
     // Provisional failure mode, kept right if the step budget ends the episode before the next step.
     episode.result()->set_failure_mode(ProvisionalFailure(episode));
+    // Last, and in the background: the next step's simulator call runs while the mapping integrates
+    // (the value layers above read the frame only, not the occupancy). Every later mapping call waits.
+    auto pending = std::make_shared<PendingIntegration>();
+    pending->request.set_session_id(map_id_);
+    *pending->request.mutable_frame() = std::move(depth_only);
+    pending->request.set_floor_z_m(FloorZ(episode));
+    pending->request.set_episode_time_s(observation.sim_time_s());
+    episode.Prepare(pending->context, episode.services().call_timeout);
+    integration_ = std::async(std::launch::async, [pending, mapping = episode.services().mapping] {
+      pending->status = mapping->IntegrateDepth(&pending->context, pending->request, &pending->response);
+      return pending;
+    });
+    return absl::OkStatus();
+  }
+
+  struct PendingIntegration {
+    grpc::ClientContext context;
+    v1::IntegrateDepthRequest request;
+    v1::IntegrateDepthResponse response;
+    grpc::Status status;
+  };
+
+  // Waits for the last frame's integration; its failure is the episode's error.
+  absl::Status AwaitIntegration(EpisodeContext& episode) {
+    if (!integration_.valid()) return absl::OkStatus();
+    const std::shared_ptr<PendingIntegration> done = integration_.get();
+    if (!done->status.ok()) return episode.CallFailed("mapping", "IntegrateDepth", done->status);
     return absl::OkStatus();
   }
 
@@ -310,8 +378,10 @@ class ObjectSearchPolicy final : public Policy {
     return SemanticRelevance(truth, target_, object_categories_, pixels);
   }
 
-  absl::Status UpdateValue(EpisodeContext& episode, const v1::CameraFrame& frame, v1::ValueLayer layer, double score,
-                           const v1::VisibleInstance* object) {
+  // `pixels`: the intrinsics of the full frame the object's box was found in.
+  absl::Status UpdateValue(EpisodeContext& episode, const v1::CameraFrame& frame, const v1::CameraIntrinsics& pixels,
+                           v1::ValueLayer layer, double score, const v1::VisibleInstance* object) {
+    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::UpdateValueMapRequest request;
     request.set_session_id(map_id_);
     request.set_layer(layer);
@@ -320,7 +390,7 @@ class ObjectSearchPolicy final : public Policy {
     request.set_floor_z_m(FloorZ(episode));
     if (camera_.max_depth_m() > 0) request.set_max_range_m(camera_.max_depth_m());
     if (object != nullptr) {
-      const double fx = frame.intrinsics().fx_px(), cx = frame.intrinsics().cx_px();
+      const double fx = pixels.fx_px(), cx = pixels.cx_px();
       const double left = std::atan((object->box().x_min_px() - cx) / fx);
       const double right = std::atan((object->box().x_max_px() - cx) / fx);
       request.set_object_id(absl::StrCat(object->instance_id()));
@@ -396,8 +466,20 @@ class ObjectSearchPolicy final : public Policy {
   }
 
   absl::StatusOr<v1::Action> Explore(EpisodeContext& episode) {
-    SITENAV_ASSIGN_OR_RETURN(std::vector<Waypoint> candidates, Candidates(episode));
     const Eigen::Vector3d here = Here(episode);
+    if (waypoint_ && waypoint_->object_id == 0 && ++since_frontiers_ < kFrontierRefreshSteps &&
+        waypoint_->steps < kWaypointStepLimit && DistanceXy(here, waypoint_->point) >= kReachedM) {
+      // Keep heading for the pursued frontier; the next refresh re-checks it against the grown map.
+      ++waypoint_->steps;
+      episode.pending_step()->set_frontier_count(frontier_count_);
+      SITENAV_ASSIGN_OR_RETURN(const std::vector<Eigen::Vector3d> path, PathTowards(episode, waypoint_->point));
+      if (path.size() >= 2) {
+        *episode.pending_step()->mutable_waypoint() = ToPoint(waypoint_->point);
+        return Follow(episode, path);
+      }
+    }
+    since_frontiers_ = 0;
+    SITENAV_ASSIGN_OR_RETURN(std::vector<Waypoint> candidates, Candidates(episode));
     if (waypoint_) {
       ++waypoint_->steps;
       bool keep = waypoint_->steps <= kWaypointStepLimit;
@@ -477,6 +559,7 @@ class ObjectSearchPolicy final : public Policy {
 
   // Frontiers not yet visited and, on interactive search, the closed objects seen, with their values.
   absl::StatusOr<std::vector<Waypoint>> Candidates(EpisodeContext& episode) {
+    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::GetFrontiersRequest request;
     request.set_session_id(map_id_);
     request.mutable_region()->set_floor_z_m(FloorZ(episode));
@@ -487,7 +570,8 @@ class ObjectSearchPolicy final : public Policy {
     SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "GetFrontiers", *episode.services().mapping,
                                  &v1::MappingService::StubInterface::GetFrontiers, request, &response,
                                  episode.services().call_timeout));
-    episode.pending_step()->set_frontier_count(static_cast<uint32_t>(response.frontiers_size()));
+    frontier_count_ = static_cast<uint32_t>(response.frontiers_size());
+    episode.pending_step()->set_frontier_count(frontier_count_);
     std::vector<Waypoint> out;
     for (const v1::FrontierCluster& f : response.frontiers()) {
       const Eigen::Vector3d p = FromProto(f.midpoint());
@@ -509,6 +593,7 @@ class ObjectSearchPolicy final : public Policy {
 
   // The highest value of the exploration's value map within 0.5 m of `point` (0 where unobserved).
   absl::StatusOr<double> ValueAt(EpisodeContext& episode, const Eigen::Vector3d& point) {
+    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::GetValueMapRequest request;
     request.set_session_id(map_id_);
     request.set_layer(value_source_ == v1::FRONTIER_VALUE_SOURCE_INTEGRATED ? v1::VALUE_LAYER_INTEGRATED
@@ -548,6 +633,7 @@ class ObjectSearchPolicy final : public Policy {
       if (d < episode.success_distance_m()) mode = v1::FAILURE_MODE_UNSPECIFIED;
     }
     episode.result()->set_failure_mode(mode);
+    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     CloseMap();
     return PolicyActions{v1::ACTION_STOP};
   }
@@ -573,6 +659,11 @@ class ObjectSearchPolicy final : public Policy {
   Eigen::Vector3d goal_ = Eigen::Vector3d::Zero();
   uint32_t approach_steps_ = 0;
   std::optional<Waypoint> waypoint_;
+  // Steps since the frontiers were last computed, and how many there were.
+  uint32_t since_frontiers_ = 0;
+  uint32_t frontier_count_ = 0;
+  // The last frame's IntegrateDepth, running while the policy goes on.
+  std::future<std::shared_ptr<PendingIntegration>> integration_;
   std::vector<Eigen::Vector3d> visited_;
   // Interactive: closed openable instances, and those seen with their estimated positions.
   std::set<uint32_t> closed_;

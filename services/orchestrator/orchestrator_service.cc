@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <set>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/numbers.h"
@@ -23,7 +24,11 @@
 #include "prometheus/gauge.h"
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
+#include "services/orchestrator/benchmark_plots.h"
+#include "services/orchestrator/benchmark_report.h"
+#include "services/orchestrator/episode_generator.h"
 #include "services/orchestrator/episode_runner.h"
+#include "services/orchestrator/episode_set.h"
 #include "services/orchestrator/top_down_map.h"
 
 ABSL_FLAG(int, max_parallel_episodes, 2, "Episodes the orchestrator runs at once (worker threads)");
@@ -183,11 +188,12 @@ absl::Status ValidateRequest(const v1::CreateEpisodeRequest& request) {
   return absl::OkStatus();
 }
 
-std::string NewEpisodeId() {
+// A generated id: `prefix`, the UTC time and 24 random bits, e.g. "ep-20260101T120000-a1b2c3".
+std::string NewId(const char* prefix) {
   static std::mutex mutex;
   static std::mt19937_64 random(std::random_device{}());
   std::lock_guard<std::mutex> lock(mutex);
-  return absl::StrFormat("ep-%s-%06x", absl::FormatTime("%Y%m%dT%H%M%S", absl::Now(), absl::UTCTimeZone()),
+  return absl::StrFormat("%s-%s-%06x", prefix, absl::FormatTime("%Y%m%dT%H%M%S", absl::Now(), absl::UTCTimeZone()),
                          random() & 0xffffff);
 }
 
@@ -196,6 +202,121 @@ absl::StatusOr<int> PageOffset(const std::string& token) {
   int offset = 0;
   if (!absl::SimpleAtoi(token, &offset) || offset < 0) return absl::InvalidArgumentError("page_token: not a token of this service");
   return offset;
+}
+
+constexpr size_t kMaxEpisodeSetFileBytes = 64u << 20;
+constexpr char kBenchmarksFolder[] = "benchmarks";
+constexpr uint32_t kMaxBenchmarkParallelism = 64;
+constexpr uint32_t kMaxBenchmarkRuns = 100000;
+
+bool BenchmarkFinished(v1::BenchmarkState s) { return s == v1::BENCHMARK_STATE_COMPLETED || s == v1::BENCHMARK_STATE_CANCELLED; }
+
+// The runs of `spec` over `set`: the selected episodes (task filter, shard, max_episodes), each once per
+// agent, episode-major so that a partial benchmark covers every agent.
+absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> BenchmarkRequests(const v1::BenchmarkSpec& spec,
+                                                                        const v1::EpisodeSet& set) {
+  std::vector<const v1::EpisodeSpec*> selected;
+  for (int i = 0; i < set.episodes_size(); ++i) {
+    const v1::EpisodeSpec& episode = set.episodes(i);
+    if (!spec.tasks().empty() && std::find(spec.tasks().begin(), spec.tasks().end(), episode.task()) == spec.tasks().end()) {
+      continue;
+    }
+    selected.push_back(&episode);
+  }
+  std::vector<const v1::EpisodeSpec*> sharded;
+  for (size_t i = 0; i < selected.size(); ++i) {
+    if (spec.shard().count() <= 1 || i % spec.shard().count() == spec.shard().index()) sharded.push_back(selected[i]);
+  }
+  if (spec.max_episodes() > 0 && sharded.size() > spec.max_episodes()) sharded.resize(spec.max_episodes());
+  if (sharded.empty()) return absl::InvalidArgumentError("spec: no episode of the set is selected (tasks, shard, max_episodes)");
+  if (sharded.size() * spec.agents_size() > kMaxBenchmarkRuns) {
+    return absl::InvalidArgumentError(absl::StrCat("spec: more than ", kMaxBenchmarkRuns, " runs"));
+  }
+  std::vector<v1::CreateEpisodeRequest> requests;
+  for (const v1::EpisodeSpec* episode : sharded) {
+    for (const v1::AgentSpec& agent : spec.agents()) {
+      v1::CreateEpisodeRequest request;
+      *request.mutable_spec() = *episode;
+      *request.mutable_agent() = agent;
+      *request.mutable_options() = spec.run_options();
+      if (absl::Status s = ValidateRequest(request); !s.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat("spec.agents (", AgentLabel(agent), "), episode '",
+                                                       episode->episode_id(), "': ", s.message()));
+      }
+      requests.push_back(std::move(request));
+    }
+  }
+  return requests;
+}
+
+absl::Status ValidateBenchmarkSpec(const v1::BenchmarkSpec& spec) {
+  SITENAV_RETURN_IF_ERROR(CheckId(spec.episode_set_id(), "spec.episode_set_id"));
+  if (spec.agents().empty()) return absl::InvalidArgumentError("spec.agents: at least one agent is required");
+  std::set<std::string> names;
+  for (int i = 0; i < spec.agents_size(); ++i) {
+    if (!names.insert(AgentLabel(spec.agents(i))).second) {
+      return absl::InvalidArgumentError(absl::StrCat("spec.agents[", i, "].name: '", AgentLabel(spec.agents(i)),
+                                                     "' is used twice; give each agent its own name"));
+    }
+  }
+  if (spec.has_parallelism() && (spec.parallelism() == 0 || spec.parallelism() > kMaxBenchmarkParallelism)) {
+    return absl::InvalidArgumentError(absl::StrCat("spec.parallelism: must be 1 to ", kMaxBenchmarkParallelism));
+  }
+  for (int i = 0; i < spec.tasks_size(); ++i) {
+    if (!v1::TaskKind_IsValid(spec.tasks(i)) || spec.tasks(i) == v1::TASK_KIND_UNSPECIFIED) {
+      return absl::InvalidArgumentError(absl::StrCat("spec.tasks[", i, "]: not a task"));
+    }
+  }
+  if (spec.shard().count() > 1 && spec.shard().index() >= spec.shard().count()) {
+    return absl::InvalidArgumentError("spec.shard.index: must be below spec.shard.count");
+  }
+  return absl::OkStatus();
+}
+constexpr uint32_t kMaxGeneratedEpisodes = 10000;
+
+absl::Status ValidateGeneratorConfig(const v1::EpisodeSetGeneratorConfig& config) {
+  if (!IsSha256Hex(config.building_id())) {
+    return absl::InvalidArgumentError("config.building_id: required, a building id (64 lower-case hex digits)");
+  }
+  if (config.quotas().empty()) return absl::InvalidArgumentError("config.quotas: at least one task quota is required");
+  uint32_t total = 0;
+  for (int i = 0; i < config.quotas_size(); ++i) {
+    const v1::TaskQuota& quota = config.quotas(i);
+    const std::string field = absl::StrCat("config.quotas[", i, "]");
+    if (!v1::TaskKind_IsValid(quota.task()) || quota.task() == v1::TASK_KIND_UNSPECIFIED) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".task: required"));
+    }
+    if (quota.count() == 0) return absl::InvalidArgumentError(absl::StrCat(field, ".count: must be at least 1"));
+    SITENAV_RETURN_IF_ERROR(CheckText(quota.robot_profile(), 64, field + ".robot_profile"));
+    total += std::min(quota.count(), kMaxGeneratedEpisodes + 1);
+  }
+  if (total > kMaxGeneratedEpisodes) {
+    return absl::InvalidArgumentError(absl::StrCat("config.quotas: at most ", kMaxGeneratedEpisodes, " episodes in all"));
+  }
+  const double min_d = config.has_min_geodesic_distance_m() ? config.min_geodesic_distance_m() : 1.0;
+  const double max_d = config.has_max_geodesic_distance_m() ? config.max_geodesic_distance_m() : 30.0;
+  if (!std::isfinite(min_d) || min_d < 0) {
+    return absl::InvalidArgumentError("config.min_geodesic_distance_m: must be finite and not negative");
+  }
+  if (!std::isfinite(max_d) || max_d <= min_d) {
+    return absl::InvalidArgumentError("config.max_geodesic_distance_m: must be finite and above min_geodesic_distance_m");
+  }
+  if (config.has_min_geodesic_ratio() && (!std::isfinite(config.min_geodesic_ratio()) || config.min_geodesic_ratio() < 1)) {
+    return absl::InvalidArgumentError("config.min_geodesic_ratio: must be at least 1");
+  }
+  return absl::OkStatus();
+}
+
+// The episodes of a stored set must be runnable by CreateEpisode; the error names the episode.
+absl::Status ValidateSetEpisodes(const v1::EpisodeSet& set) {
+  for (int i = 0; i < set.episodes_size(); ++i) {
+    if (absl::Status s = ValidateSpec(set.episodes(i)); !s.ok()) {
+      std::string message(s.message());
+      if (message.rfind("spec.", 0) == 0) message = message.substr(5);
+      return absl::InvalidArgumentError(absl::StrCat("json: episodes[", i, "].", message));
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -241,6 +362,17 @@ struct OrchestratorServiceImpl::Metrics {
 };
 
 // One episode known to this process: its record, its events (for watchers) and its cancel flag.
+// One benchmark: its record, the runs still to submit and those in the queue, and its event history.
+struct OrchestratorServiceImpl::BenchmarkRun {
+  std::mutex mutex;
+  std::condition_variable changed;
+  v1::Benchmark benchmark;                           // guarded by mutex
+  std::deque<v1::CreateEpisodeRequest> pending;      // guarded by mutex; not submitted yet
+  std::vector<std::string> in_flight;                // guarded by mutex; episode ids queued or running
+  std::vector<v1::BenchmarkEvent> finished_events;   // guarded by mutex; one per finished run
+  std::atomic<bool> cancel{false};
+};
+
 struct OrchestratorServiceImpl::Entry {
   std::mutex mutex;
   std::condition_variable changed;
@@ -275,6 +407,8 @@ absl::Status OrchestratorServiceImpl::Open() {
   if (options_.data_dir.empty()) return absl::InvalidArgumentError("--data_dir: required");
   std::vector<std::string> restarted;
   SITENAV_ASSIGN_OR_RETURN(store_, EpisodeStore::Open(options_.data_dir, &restarted));
+  SITENAV_ASSIGN_OR_RETURN(sets_, EpisodeSetStore::Open(options_.data_dir));
+  for (const std::string& warning : sets_->warnings()) log::Warning("episode set store", {{"skipped", warning}});
   for (const std::string& warning : store_->warnings()) log::Warning("episode store", {{"skipped", warning}});
   for (const std::string& id : restarted) {
     log::Warning("episode was in flight when the orchestrator stopped; marked FAILED", {{"episode_id", id}});
@@ -310,6 +444,7 @@ absl::Status OrchestratorServiceImpl::Open() {
     }
     for (int i = 0; i < options_.max_parallel_episodes; ++i) workers_.emplace_back([this] { Work(); });
   }
+  SITENAV_RETURN_IF_ERROR(LoadBenchmarks());
   log::Info("episode store open", {{"episodes", store_->size()}, {"restarted", restarted.size()},
                                    {"data_dir", options_.data_dir.string()}});
   open_ = true;
@@ -339,6 +474,12 @@ void OrchestratorServiceImpl::Shutdown() {
     result.mutable_error()->set_message("the orchestrator shut down before the episode ran");
     Finish(*entry, v1::EPISODE_STATE_FAILED, std::move(result), "the orchestrator shut down");
   }
+  std::vector<std::thread> drivers;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    drivers.swap(drivers_);
+  }
+  for (std::thread& driver : drivers) driver.join();  // they see stopping_ within a poll
   for (std::thread& worker : workers_) worker.join();
   workers_.clear();
 }
@@ -400,7 +541,8 @@ void OrchestratorServiceImpl::Finish(Entry& entry, v1::EpisodeState state, v1::E
                                  {"error", e.result().error().message()}});
 }
 
-absl::Status OrchestratorServiceImpl::Create(const v1::CreateEpisodeRequest& request, v1::Episode* out) {
+absl::Status OrchestratorServiceImpl::Create(const v1::CreateEpisodeRequest& request, v1::Episode* out,
+                                             const std::string& episode_set_id, const std::string& benchmark_id) {
   if (!open_) return absl::UnavailableError("the episode store is not open yet");
   SITENAV_RETURN_IF_ERROR(ValidateRequest(request));
   std::lock_guard<std::mutex> lock(mutex_);
@@ -420,7 +562,7 @@ absl::Status OrchestratorServiceImpl::Create(const v1::CreateEpisodeRequest& req
       return absl::OkStatus();
     }
   } else {
-    do id = NewEpisodeId();
+    do id = NewId("ep");
     while (entries_.count(id));
   }
   if (queue_.size() >= static_cast<size_t>(options_.max_queued_episodes)) {
@@ -434,6 +576,8 @@ absl::Status OrchestratorServiceImpl::Create(const v1::CreateEpisodeRequest& req
   *e.mutable_options() = request.options();
   e.set_state(v1::EPISODE_STATE_QUEUED);
   e.set_create_time_unix_s(UnixNow());
+  e.set_episode_set_id(episode_set_id);
+  e.set_benchmark_id(benchmark_id);
   if (request.spec().has_max_steps()) e.set_step_budget(request.spec().max_steps());
   SITENAV_RETURN_IF_ERROR(store_->Save(e));
   {
@@ -749,23 +893,482 @@ grpc::Status OrchestratorServiceImpl::GetEpisodeMap(grpc::ServerContext*, const 
   return grpc::Status::OK;
 }
 
+void OrchestratorServiceImpl::CancelEntry(Entry& e) {
+  e.cancel = true;
+  std::lock_guard<std::mutex> lock(e.mutex);
+  if (e.episode.state() == v1::EPISODE_STATE_QUEUED) {
+    // The worker that pops it sees it is no longer queued.
+    Finish(e, v1::EPISODE_STATE_CANCELLED, v1::EpisodeResult(), "cancelled by a caller while queued");
+  }
+}
+
 grpc::Status OrchestratorServiceImpl::CancelEpisode(grpc::ServerContext* context, const v1::CancelEpisodeRequest* request,
                                                     v1::CancelEpisodeResponse* response) {
   absl::StatusOr<std::shared_ptr<Entry>> entry = Find(request->episode_id());
   if (!entry.ok()) return ToGrpcStatus(entry.status());
   Entry& e = **entry;
-  e.cancel = true;
+  CancelEntry(e);
   std::unique_lock<std::mutex> lock(e.mutex);
-  if (e.episode.state() == v1::EPISODE_STATE_QUEUED) {
-    // The worker that pops it sees it is no longer queued.
-    Finish(e, v1::EPISODE_STATE_CANCELLED, v1::EpisodeResult(), "cancelled by a caller while queued");
-  }
   // A running episode stops at its next step; wait (bounded) so the answer shows it ended.
   const auto limit = std::min(context->deadline(), std::chrono::system_clock::now() + std::chrono::seconds(20));
   while (!Finished(e.episode.state()) && std::chrono::system_clock::now() < limit && !context->IsCancelled()) {
     e.changed.wait_for(lock, std::chrono::milliseconds(100));
   }
   *response->mutable_episode() = e.episode;
+  return grpc::Status::OK;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Episode sets
+// ---------------------------------------------------------------------------------------------------
+
+grpc::Status OrchestratorServiceImpl::ImportEpisodeSet(grpc::ServerContext*, const v1::ImportEpisodeSetRequest* request,
+                                                       v1::ImportEpisodeSetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (absl::Status s = CheckId(request->episode_set_id(), "episode_set_id"); !s.ok()) return ToGrpcStatus(s);
+  if (request->json().empty()) return ToGrpcStatus(absl::InvalidArgumentError("json: required (the episode set file)"));
+  if (request->json().size() > kMaxEpisodeSetFileBytes) {
+    return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("json: larger than ", kMaxEpisodeSetFileBytes >> 20, " MiB")));
+  }
+  if (!request->default_building_id().empty() && !IsSha256Hex(request->default_building_id())) {
+    return ToGrpcStatus(absl::InvalidArgumentError("default_building_id: not a building id (64 lower-case hex digits)"));
+  }
+  EpisodeSetReadOptions read;
+  read.y_up = request->y_up();
+  read.default_building_id = request->default_building_id();
+  read.max_bytes = 4 * kMaxEpisodeSetFileBytes;
+  absl::StatusOr<v1::EpisodeSet> set = ParseEpisodeSet(request->json(), read);
+  if (!set.ok()) {
+    return ToGrpcStatus(absl::Status(set.status().code(), absl::StrCat("json: ", set.status().message())));
+  }
+  if (set->episodes().empty()) return ToGrpcStatus(absl::InvalidArgumentError("json: episodes: the set has no episodes"));
+  if (absl::Status s = ValidateSetEpisodes(*set); !s.ok()) return ToGrpcStatus(s);
+  set->set_episode_set_id(request->episode_set_id());
+  absl::StatusOr<bool> stored = sets_->Put(*set);
+  if (!stored.ok()) return ToGrpcStatus(stored.status());
+  absl::StatusOr<v1::EpisodeSet> out = sets_->Get(request->episode_set_id());
+  if (!out.ok()) return ToGrpcStatus(out.status());
+  out->clear_episodes();
+  *response->mutable_episode_set() = std::move(*out);
+  if (*stored) log::Info("episode set imported", {{"episode_set_id", request->episode_set_id()}, {"episodes", set->episodes_size()}});
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::GenerateEpisodeSet(grpc::ServerContext*, const v1::GenerateEpisodeSetRequest* request,
+                                                         v1::GenerateEpisodeSetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (absl::Status s = CheckId(request->episode_set_id(), "episode_set_id"); !s.ok()) return ToGrpcStatus(s);
+  if (absl::Status s = CheckText(request->name(), 256, "name"); !s.ok()) return ToGrpcStatus(s);
+  if (absl::Status s = ValidateGeneratorConfig(request->config()); !s.ok()) return ToGrpcStatus(s);
+  if (!downstream_.sim) return ToGrpcStatus(absl::FailedPreconditionError("--sim_addr: the simulator is not configured"));
+  GeneratorServices services;
+  services.sim = downstream_.sim;
+  services.bim = downstream_.bim;
+  services.call_timeout = options_.call_timeout;
+  services.session_timeout = options_.session_timeout;
+  absl::StatusOr<GeneratedEpisodeSet> generated =
+      orchestrator::GenerateEpisodeSet(services, request->episode_set_id(), request->config());
+  if (!generated.ok()) return ToGrpcStatus(generated.status());
+  v1::EpisodeSet& set = generated->set;
+  set.set_episode_set_id(request->episode_set_id());
+  if (!request->name().empty()) set.set_name(request->name());
+  *set.mutable_generator() = request->config();
+  absl::StatusOr<bool> stored = sets_->Put(set);
+  if (!stored.ok()) return ToGrpcStatus(stored.status());
+  absl::StatusOr<v1::EpisodeSet> out = sets_->Get(request->episode_set_id());
+  if (!out.ok()) return ToGrpcStatus(out.status());
+  out->clear_episodes();
+  *response->mutable_episode_set() = std::move(*out);
+  response->set_rejected_samples(generated->rejected_samples);
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::GetEpisodeSet(grpc::ServerContext*, const v1::GetEpisodeSetRequest* request,
+                                                    v1::GetEpisodeSetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (!v1::ResourceView_IsValid(request->view())) return ToGrpcStatus(absl::InvalidArgumentError("view: not a ResourceView"));
+  absl::StatusOr<v1::EpisodeSet> set = sets_->Get(request->episode_set_id());
+  if (!set.ok()) return ToGrpcStatus(set.status());
+  if (request->view() == v1::RESOURCE_VIEW_BASIC) set->clear_episodes();
+  *response->mutable_episode_set() = std::move(*set);
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::ExportEpisodeSet(grpc::ServerContext*, const v1::ExportEpisodeSetRequest* request,
+                                                       v1::ExportEpisodeSetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  absl::StatusOr<v1::EpisodeSet> set = sets_->Get(request->episode_set_id());
+  if (!set.ok()) return ToGrpcStatus(set.status());
+  EpisodeSetWriteOptions write;
+  write.y_up = request->y_up();
+  absl::StatusOr<std::string> json = SerializeEpisodeSet(*set, write);
+  if (!json.ok()) return ToGrpcStatus(json.status());
+  response->set_json(std::move(*json));
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::ListEpisodeSets(grpc::ServerContext*, const v1::ListEpisodeSetsRequest* request,
+                                                      v1::ListEpisodeSetsResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (request->page_size() < 0) return ToGrpcStatus(absl::InvalidArgumentError("page_size: must not be negative"));
+  const int page_size = request->page_size() == 0 ? 50 : std::min(request->page_size(), 1000);
+  absl::StatusOr<int> offset = PageOffset(request->page_token());
+  if (!offset.ok()) return ToGrpcStatus(offset.status());
+  std::vector<v1::EpisodeSet> sets = sets_->List();
+  for (size_t i = *offset; i < sets.size() && i < static_cast<size_t>(*offset + page_size); ++i) {
+    *response->add_episode_sets() = std::move(sets[i]);
+  }
+  if (static_cast<size_t>(*offset + page_size) < sets.size()) response->set_next_page_token(std::to_string(*offset + page_size));
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::DeleteEpisodeSet(grpc::ServerContext*, const v1::DeleteEpisodeSetRequest* request,
+                                                       v1::DeleteEpisodeSetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (absl::Status s = CheckId(request->episode_set_id(), "episode_set_id"); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<bool> deleted = sets_->Delete(request->episode_set_id());
+  if (!deleted.ok()) return ToGrpcStatus(deleted.status());
+  if (!*deleted && !request->allow_missing()) {
+    return ToGrpcStatus(absl::NotFoundError(absl::StrCat("episode_set_id: no episode set '", request->episode_set_id(), "'")));
+  }
+  response->set_deleted(*deleted);
+  return grpc::Status::OK;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Benchmarks
+// ---------------------------------------------------------------------------------------------------
+
+absl::Status OrchestratorServiceImpl::LoadBenchmarks() {
+  const std::filesystem::path folder = options_.data_dir / kBenchmarksFolder;
+  std::error_code ec;
+  std::filesystem::create_directories(folder, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", folder.string(), ": ", ec.message()));
+  for (const auto& file : std::filesystem::directory_iterator(folder, ec)) {
+    if (file.path().extension() != ".binpb") continue;
+    absl::StatusOr<std::string> bytes = ReadFile(file.path());
+    auto run = std::make_shared<BenchmarkRun>();
+    if (!bytes.ok() || !run->benchmark.ParseFromString(*bytes) || run->benchmark.benchmark_id() != file.path().stem().string()) {
+      log::Warning("benchmark store", {{"skipped", file.path().string()}});
+      continue;
+    }
+    if (!BenchmarkFinished(run->benchmark.state())) {
+      log::Warning("benchmark was running when the orchestrator stopped; marked CANCELLED",
+                   {{"benchmark_id", run->benchmark.benchmark_id()}});
+      run->benchmark.set_state(v1::BENCHMARK_STATE_CANCELLED);
+      run->benchmark.set_end_time_unix_s(UnixNow());
+      run->benchmark.mutable_progress()->set_running(0);
+      run->benchmark.mutable_progress()->set_queued(0);
+      run->benchmark.mutable_progress()->set_eta_s(0);
+      SaveBenchmark(*run);
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    benchmarks_[run->benchmark.benchmark_id()] = run;
+  }
+  return absl::OkStatus();
+}
+
+void OrchestratorServiceImpl::SaveBenchmark(const BenchmarkRun& run) {
+  const std::filesystem::path path = options_.data_dir / kBenchmarksFolder / (run.benchmark.benchmark_id() + ".binpb");
+  if (absl::Status s = WriteFileAtomically(path, run.benchmark.SerializeAsString()); !s.ok()) {
+    log::Error("cannot record a benchmark", {{"benchmark_id", run.benchmark.benchmark_id()}, {"error", s.ToString()}});
+  }
+}
+
+absl::StatusOr<std::shared_ptr<OrchestratorServiceImpl::BenchmarkRun>> OrchestratorServiceImpl::FindBenchmark(
+    const std::string& id) {
+  if (!open_) return absl::UnavailableError("the episode store is not open yet");
+  if (id.empty()) return absl::InvalidArgumentError("benchmark_id: required");
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = benchmarks_.find(id);
+  if (it == benchmarks_.end()) return absl::NotFoundError(absl::StrCat("benchmark_id: no benchmark '", id, "'"));
+  return it->second;
+}
+
+void OrchestratorServiceImpl::DriveBenchmark(const std::shared_ptr<BenchmarkRun>& run) {
+  const std::string id = run->benchmark.benchmark_id();  // immutable once created
+  const std::string set_id = run->benchmark.spec().episode_set_id();
+  const uint32_t parallelism = run->benchmark.spec().has_parallelism() ? run->benchmark.spec().parallelism() : 4;
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stopping_) return;  // the record stays RUNNING; the next start marks it CANCELLED
+    }
+    const bool cancel = run->cancel;
+    // Submit runs up to the parallelism.
+    std::vector<v1::CreateEpisodeRequest> submit;
+    {
+      std::lock_guard<std::mutex> lock(run->mutex);
+      while (!cancel && run->in_flight.size() + submit.size() < parallelism && !run->pending.empty()) {
+        submit.push_back(std::move(run->pending.front()));
+        run->pending.pop_front();
+      }
+    }
+    std::vector<std::string> created;
+    std::vector<v1::CreateEpisodeRequest> retry;
+    uint32_t dropped = 0;
+    for (v1::CreateEpisodeRequest& request : submit) {
+      v1::Episode episode;
+      absl::Status s = Create(request, &episode, set_id, id);
+      if (s.ok()) {
+        created.push_back(episode.episode_id());
+      } else {
+        if (absl::IsResourceExhausted(s) || absl::IsUnavailable(s)) {
+          retry.push_back(std::move(request));  // a full queue or a shutdown: again at the next poll
+        } else {
+          // E.g. the record cannot be written: the run counts as done and FAILED, without an episode.
+          log::Error("benchmark could not create a run", {{"benchmark_id", id}, {"error", s.ToString()}});
+          ++dropped;
+        }
+      }
+    }
+    // Collect the finished runs and the counts.
+    std::vector<std::string> in_flight;
+    {
+      std::lock_guard<std::mutex> lock(run->mutex);
+      for (auto it = retry.rbegin(); it != retry.rend(); ++it) run->pending.push_front(std::move(*it));
+      run->in_flight.insert(run->in_flight.end(), created.begin(), created.end());
+      in_flight = run->in_flight;
+    }
+    std::vector<v1::Episode> finished;
+    std::vector<std::string> still;
+    uint32_t running = 0, queued = 0;
+    for (const std::string& episode_id : in_flight) {
+      absl::StatusOr<std::shared_ptr<Entry>> entry = Find(episode_id);
+      if (!entry.ok()) continue;
+      if (cancel) CancelEntry(**entry);
+      std::lock_guard<std::mutex> lock((*entry)->mutex);
+      const v1::Episode& e = (*entry)->episode;
+      if (Finished(e.state())) {
+        finished.push_back(e);
+        continue;
+      }
+      still.push_back(episode_id);
+      (e.state() == v1::EPISODE_STATE_RUNNING ? running : queued)++;
+    }
+    bool done;
+    {
+      std::lock_guard<std::mutex> lock(run->mutex);
+      run->in_flight = still;
+      v1::BenchmarkProgress& p = *run->benchmark.mutable_progress();
+      const double elapsed = UnixNow() - run->benchmark.create_time_unix_s();
+      p.set_done(p.done() + dropped);
+      p.set_failed(p.failed() + dropped);
+      for (v1::Episode& e : finished) {
+        p.set_done(p.done() + 1);
+        if (e.state() == v1::EPISODE_STATE_FAILED) p.set_failed(p.failed() + 1);
+        if (e.state() == v1::EPISODE_STATE_COMPLETED && e.result().metrics().success()) p.set_succeeded(p.succeeded() + 1);
+      }
+      p.set_running(running);
+      p.set_queued(queued + static_cast<uint32_t>(run->pending.size()));
+      p.set_elapsed_s(elapsed);
+      p.set_eta_s(p.done() == 0 ? -1.0 : elapsed / p.done() * (p.total() - p.done()));
+      done = still.empty() && (run->pending.empty() || cancel);
+      if (done) {
+        run->pending.clear();
+        p.set_queued(0);
+        p.set_eta_s(0);
+        run->benchmark.set_state(cancel ? v1::BENCHMARK_STATE_CANCELLED : v1::BENCHMARK_STATE_COMPLETED);
+        run->benchmark.set_end_time_unix_s(UnixNow());
+      }
+      for (v1::Episode& e : finished) {
+        v1::BenchmarkEvent event;
+        event.set_benchmark_id(id);
+        event.set_state(run->benchmark.state());
+        *event.mutable_progress() = p;
+        e.mutable_spec()->clear_reference_path();
+        *event.mutable_finished_episode() = std::move(e);
+        run->finished_events.push_back(std::move(event));
+      }
+      if (!finished.empty() || done) SaveBenchmark(*run);
+    }
+    run->changed.notify_all();
+    if (done) {
+      log::Info("benchmark ended", {{"benchmark_id", id}, {"state", v1::BenchmarkState_Name(run->benchmark.state())}});
+      return;
+    }
+    std::unique_lock<std::mutex> lock(run->mutex);
+    if (cancel == run->cancel) run->changed.wait_for(lock, std::chrono::milliseconds(200));  // woken by a cancel
+  }
+}
+
+grpc::Status OrchestratorServiceImpl::CreateBenchmark(grpc::ServerContext*, const v1::CreateBenchmarkRequest* request,
+                                                      v1::CreateBenchmarkResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (!request->benchmark_id().empty()) {
+    if (absl::Status s = CheckId(request->benchmark_id(), "benchmark_id"); !s.ok()) return ToGrpcStatus(s);
+  }
+  if (absl::Status s = ValidateBenchmarkSpec(request->spec()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<v1::EpisodeSet> set = sets_->Get(request->spec().episode_set_id());
+  if (!set.ok()) {
+    return ToGrpcStatus(absl::Status(set.status().code(), absl::StrCat("spec.", set.status().message())));
+  }
+  absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> requests = BenchmarkRequests(request->spec(), *set);
+  if (!requests.ok()) return ToGrpcStatus(requests.status());
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (stopping_) return ToGrpcStatus(absl::UnavailableError("the orchestrator is shutting down"));
+  std::string id = request->benchmark_id();
+  if (!id.empty()) {
+    auto it = benchmarks_.find(id);
+    if (it != benchmarks_.end()) {
+      std::lock_guard<std::mutex> run_lock(it->second->mutex);
+      if (!google::protobuf::util::MessageDifferencer::Equals(it->second->benchmark.spec(), request->spec())) {
+        return ToGrpcStatus(absl::AlreadyExistsError(absl::StrCat("benchmark_id: '", id, "' exists with a different spec")));
+      }
+      *response->mutable_benchmark() = it->second->benchmark;
+      return grpc::Status::OK;
+    }
+  } else {
+    do id = NewId("bench");
+    while (benchmarks_.count(id));
+  }
+  auto run = std::make_shared<BenchmarkRun>();
+  run->benchmark.set_benchmark_id(id);
+  *run->benchmark.mutable_spec() = request->spec();
+  run->benchmark.set_state(v1::BENCHMARK_STATE_RUNNING);
+  run->benchmark.set_create_time_unix_s(UnixNow());
+  run->benchmark.mutable_progress()->set_total(static_cast<uint32_t>(requests->size()));
+  run->benchmark.mutable_progress()->set_queued(static_cast<uint32_t>(requests->size()));
+  run->benchmark.mutable_progress()->set_eta_s(-1);
+  run->pending.assign(std::make_move_iterator(requests->begin()), std::make_move_iterator(requests->end()));
+  SaveBenchmark(*run);
+  benchmarks_[id] = run;
+  drivers_.emplace_back([this, run] { DriveBenchmark(run); });
+  *response->mutable_benchmark() = run->benchmark;
+  log::Info("benchmark created", {{"benchmark_id", id}, {"runs", requests->size()}});
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::WatchBenchmark(grpc::ServerContext* context, const v1::WatchBenchmarkRequest* request,
+                                                     grpc::ServerWriter<v1::WatchBenchmarkResponse>* writer) {
+  absl::StatusOr<std::shared_ptr<BenchmarkRun>> found = FindBenchmark(request->benchmark_id());
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  if (request->has_min_interval_s() && (!std::isfinite(request->min_interval_s()) || request->min_interval_s() < 0)) {
+    return ToGrpcStatus(absl::InvalidArgumentError("min_interval_s: must be finite and not negative"));
+  }
+  const auto interval = std::chrono::milliseconds(
+      static_cast<int64_t>(1000 * (request->has_min_interval_s() ? request->min_interval_s() : 1.0)));
+  BenchmarkRun& run = **found;
+  size_t next = 0;  // finished events sent so far
+  auto last_progress = std::chrono::steady_clock::now() - interval;
+  for (;;) {
+    std::vector<v1::WatchBenchmarkResponse> batch;
+    bool done;
+    {
+      std::unique_lock<std::mutex> lock(run.mutex);
+      auto ready = [&] {
+        return run.finished_events.size() > next || BenchmarkFinished(run.benchmark.state()) ||
+               std::chrono::steady_clock::now() - last_progress >= interval;
+      };
+      while (!ready() && !context->IsCancelled()) run.changed.wait_for(lock, std::chrono::milliseconds(100));
+      if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away");
+      for (; next < run.finished_events.size(); ++next) *batch.emplace_back().mutable_event() = run.finished_events[next];
+      done = BenchmarkFinished(run.benchmark.state());
+      // A progress-only event at most every interval, and the final state last.
+      if (batch.empty() || done) {
+        v1::BenchmarkEvent* event = batch.emplace_back().mutable_event();
+        event->set_benchmark_id(run.benchmark.benchmark_id());
+        event->set_state(run.benchmark.state());
+        *event->mutable_progress() = run.benchmark.progress();
+        if (!done) {
+          event->mutable_progress()->set_elapsed_s(UnixNow() - run.benchmark.create_time_unix_s());
+        }
+      }
+    }
+    last_progress = std::chrono::steady_clock::now();
+    for (const v1::WatchBenchmarkResponse& message : batch) {
+      if (!writer->Write(message)) return grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away");
+    }
+    if (done) return grpc::Status::OK;
+  }
+}
+
+grpc::Status OrchestratorServiceImpl::GetBenchmark(grpc::ServerContext*, const v1::GetBenchmarkRequest* request,
+                                                   v1::GetBenchmarkResponse* response) {
+  absl::StatusOr<std::shared_ptr<BenchmarkRun>> run = FindBenchmark(request->benchmark_id());
+  if (!run.ok()) return ToGrpcStatus(run.status());
+  std::lock_guard<std::mutex> lock((*run)->mutex);
+  *response->mutable_benchmark() = (*run)->benchmark;
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::ListBenchmarks(grpc::ServerContext*, const v1::ListBenchmarksRequest* request,
+                                                     v1::ListBenchmarksResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (request->page_size() < 0) return ToGrpcStatus(absl::InvalidArgumentError("page_size: must not be negative"));
+  const int page_size = request->page_size() == 0 ? 50 : std::min(request->page_size(), 1000);
+  absl::StatusOr<int> offset = PageOffset(request->page_token());
+  if (!offset.ok()) return ToGrpcStatus(offset.status());
+  std::vector<std::shared_ptr<BenchmarkRun>> runs;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, run] : benchmarks_) runs.push_back(run);
+  }
+  std::vector<v1::Benchmark> all;
+  for (const auto& run : runs) {
+    std::lock_guard<std::mutex> lock(run->mutex);
+    all.push_back(run->benchmark);
+  }
+  std::stable_sort(all.begin(), all.end(), [](const v1::Benchmark& a, const v1::Benchmark& b) {
+    return a.create_time_unix_s() > b.create_time_unix_s();
+  });
+  for (size_t i = *offset; i < all.size() && i < static_cast<size_t>(*offset + page_size); ++i) {
+    *response->add_benchmarks() = std::move(all[i]);
+  }
+  if (static_cast<size_t>(*offset + page_size) < all.size()) response->set_next_page_token(std::to_string(*offset + page_size));
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::CancelBenchmark(grpc::ServerContext* context, const v1::CancelBenchmarkRequest* request,
+                                                      v1::CancelBenchmarkResponse* response) {
+  absl::StatusOr<std::shared_ptr<BenchmarkRun>> found = FindBenchmark(request->benchmark_id());
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  BenchmarkRun& run = **found;
+  run.cancel = true;
+  run.changed.notify_all();
+  // The driver cancels the runs at its next poll; wait (bounded) so the answer shows the end.
+  std::unique_lock<std::mutex> lock(run.mutex);
+  const auto limit = std::min(context->deadline(), std::chrono::system_clock::now() + std::chrono::seconds(20));
+  while (!BenchmarkFinished(run.benchmark.state()) && std::chrono::system_clock::now() < limit && !context->IsCancelled()) {
+    run.changed.wait_for(lock, std::chrono::milliseconds(100));
+  }
+  *response->mutable_benchmark() = run.benchmark;
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::GetBenchmarkReport(grpc::ServerContext*, const v1::GetBenchmarkReportRequest* request,
+                                                         v1::GetBenchmarkReportResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (request->benchmark_ids().empty()) return ToGrpcStatus(absl::InvalidArgumentError("benchmark_ids: at least one is required"));
+  std::set<std::string> ids;
+  bool partial = false;
+  for (const std::string& id : request->benchmark_ids()) {
+    absl::StatusOr<std::shared_ptr<BenchmarkRun>> run = FindBenchmark(id);
+    if (!run.ok()) return ToGrpcStatus(run.status());
+    std::lock_guard<std::mutex> lock((*run)->mutex);
+    partial |= !BenchmarkFinished((*run)->benchmark.state());
+    ids.insert(id);
+  }
+  std::vector<std::shared_ptr<Entry>> entries;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, entry] : entries_) entries.push_back(entry);
+  }
+  std::vector<v1::Episode> runs;
+  for (const auto& entry : entries) {
+    std::lock_guard<std::mutex> lock(entry->mutex);
+    if (ids.count(entry->episode.benchmark_id())) runs.push_back(entry->episode);
+  }
+  BenchmarkReportOptions options;
+  options.csv = request->include_csv();
+  options.json = request->include_json();
+  *response = BuildBenchmarkReport(runs, options);
+  response->set_is_partial(partial);
+  if (request->include_plots()) {
+    absl::StatusOr<std::vector<v1::ReportPlot>> plots = ReportPlots(*response);
+    if (!plots.ok()) return ToGrpcStatus(plots.status());
+    for (v1::ReportPlot& plot : *plots) *response->add_plots() = std::move(plot);
+  }
   return grpc::Status::OK;
 }
 

@@ -13,7 +13,14 @@
 // state change and `finished`. Downstream calls fail fast once a peer is gone (the episode ends FAILED
 // naming it); before an episode starts the service waits up to peer_wait for bim and sim to be reachable.
 // Shutdown() ends running and queued episodes FAILED with EPISODE_ERROR_REASON_ORCHESTRATOR_RESTARTED.
-// Until Open() succeeds every RPC answers UNAVAILABLE. Episode sets and benchmarks answer UNIMPLEMENTED.
+// Episode sets (imported or generated) are kept by EpisodeSetStore under the data folder; an import or
+// generation with an existing id and the same episodes is a no-op, with other episodes ALREADY_EXISTS.
+// Benchmarks: CreateBenchmark expands a set (task filter, shard, max_episodes) times its agents into
+// episode runs and a driver thread keeps `parallelism` of them in the episode queue at a time; the
+// benchmark record (benchmarks/<id>.binpb) is rewritten atomically as runs finish. A benchmark a previous
+// process left RUNNING is CANCELLED at start-up (its runs keep their records). Reports are computed by
+// benchmark_report.h over the benchmark's finished episodes.
+// Until Open() succeeds every RPC answers UNAVAILABLE.
 // Thread-safe.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_ORCHESTRATOR_SERVICE_H_
 #define SITENAV_SERVICES_ORCHESTRATOR_ORCHESTRATOR_SERVICE_H_
@@ -32,6 +39,7 @@
 #include "absl/status/status.h"
 #include "absl/time/time.h"
 #include "services/orchestrator/episode_context.h"
+#include "services/orchestrator/episode_set_store.h"
 #include "services/orchestrator/episode_store.h"
 #include "sitenav/v1/orchestrator.grpc.pb.h"
 
@@ -90,12 +98,50 @@ class OrchestratorServiceImpl final : public v1::OrchestratorService::Service {
   grpc::Status CancelEpisode(grpc::ServerContext* context, const v1::CancelEpisodeRequest* request,
                              v1::CancelEpisodeResponse* response) override;
 
+  grpc::Status ImportEpisodeSet(grpc::ServerContext* context, const v1::ImportEpisodeSetRequest* request,
+                                v1::ImportEpisodeSetResponse* response) override;
+  grpc::Status GenerateEpisodeSet(grpc::ServerContext* context, const v1::GenerateEpisodeSetRequest* request,
+                                  v1::GenerateEpisodeSetResponse* response) override;
+  grpc::Status GetEpisodeSet(grpc::ServerContext* context, const v1::GetEpisodeSetRequest* request,
+                             v1::GetEpisodeSetResponse* response) override;
+  grpc::Status ExportEpisodeSet(grpc::ServerContext* context, const v1::ExportEpisodeSetRequest* request,
+                                v1::ExportEpisodeSetResponse* response) override;
+  grpc::Status ListEpisodeSets(grpc::ServerContext* context, const v1::ListEpisodeSetsRequest* request,
+                               v1::ListEpisodeSetsResponse* response) override;
+  grpc::Status DeleteEpisodeSet(grpc::ServerContext* context, const v1::DeleteEpisodeSetRequest* request,
+                                v1::DeleteEpisodeSetResponse* response) override;
+
+  grpc::Status CreateBenchmark(grpc::ServerContext* context, const v1::CreateBenchmarkRequest* request,
+                               v1::CreateBenchmarkResponse* response) override;
+  grpc::Status WatchBenchmark(grpc::ServerContext* context, const v1::WatchBenchmarkRequest* request,
+                              grpc::ServerWriter<v1::WatchBenchmarkResponse>* writer) override;
+  grpc::Status GetBenchmark(grpc::ServerContext* context, const v1::GetBenchmarkRequest* request,
+                            v1::GetBenchmarkResponse* response) override;
+  grpc::Status ListBenchmarks(grpc::ServerContext* context, const v1::ListBenchmarksRequest* request,
+                              v1::ListBenchmarksResponse* response) override;
+  grpc::Status CancelBenchmark(grpc::ServerContext* context, const v1::CancelBenchmarkRequest* request,
+                               v1::CancelBenchmarkResponse* response) override;
+  grpc::Status GetBenchmarkReport(grpc::ServerContext* context, const v1::GetBenchmarkReportRequest* request,
+                                  v1::GetBenchmarkReportResponse* response) override;
+
  private:
   struct Entry;
   struct Metrics;
+  struct BenchmarkRun;
 
   absl::StatusOr<std::shared_ptr<Entry>> Find(const std::string& episode_id);
-  absl::Status Create(const v1::CreateEpisodeRequest& request, v1::Episode* episode);
+  // `episode_set_id` and `benchmark_id` tag episodes a benchmark creates.
+  absl::Status Create(const v1::CreateEpisodeRequest& request, v1::Episode* episode,
+                      const std::string& episode_set_id = "", const std::string& benchmark_id = "");
+  // Cancels a queued or running episode; does not wait for a running one to stop.
+  void CancelEntry(Entry& entry);
+  absl::StatusOr<std::shared_ptr<BenchmarkRun>> FindBenchmark(const std::string& benchmark_id);
+  // Keeps the benchmark's runs in the queue, `parallelism` at a time, until all finished or cancelled.
+  void DriveBenchmark(const std::shared_ptr<BenchmarkRun>& run);
+  // Indexes the benchmark records (CANCELLING those a previous process left RUNNING).
+  absl::Status LoadBenchmarks();
+  // Writes the benchmark record; run->mutex held.
+  void SaveBenchmark(const BenchmarkRun& run);
   void Work();
   void RunEpisode(const std::shared_ptr<Entry>& entry);
   // Numbers, records and announces an event; entry->mutex held.
@@ -111,6 +157,7 @@ class OrchestratorServiceImpl final : public v1::OrchestratorService::Service {
   const OrchestratorServiceOptions options_;
   std::unique_ptr<Metrics> metrics_;
   std::unique_ptr<EpisodeStore> store_;
+  std::unique_ptr<EpisodeSetStore> sets_;
   Downstream downstream_;
   std::map<std::string, std::shared_ptr<grpc::Channel>> channels_;
   std::atomic<bool> open_{false};
@@ -121,6 +168,8 @@ class OrchestratorServiceImpl final : public v1::OrchestratorService::Service {
   std::condition_variable queue_changed_;
   bool stopping_ = false;  // guarded by mutex_
   std::vector<std::thread> workers_;
+  std::map<std::string, std::shared_ptr<BenchmarkRun>> benchmarks_;  // guarded by mutex_
+  std::vector<std::thread> drivers_;                                  // guarded by mutex_
 };
 
 }  // namespace sitenav::orchestrator

@@ -59,3 +59,14 @@ sitenav_executable(planner_grid_bench SOURCES planner_grid_bench.cc
                    DEPS sitenav_planner_grid sitenav_bim_ingest sitenav_bim_world_mesh sitenav_common opencv_core opencv_imgproc)
 target_compile_definitions(planner_grid_bench PRIVATE
                            SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+
+# The orchestrator's overhead per ObjectNav step (everything but VLM latency) with EpisodeRunner in-process
+# against the real bim, sim, mapping and vlm binaries on loopback (issue 9 target: under 15 ms median at
+# 640x480 with mapping on).
+if(SITENAV_BUILD_TESTS)
+  sitenav_executable(orchestrator_step_bench SOURCES orchestrator_step_bench.cc
+                     DEPS sitenav_orchestrator_runner sitenav_orchestrator_sample_building_testing sitenav_test_support
+                          gRPC::grpc++)
+  target_compile_definitions(orchestrator_step_bench PRIVATE
+                             SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
+endif()

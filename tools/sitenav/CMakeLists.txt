@@ -10,4 +10,7 @@ target_sources(sitenav_cli PRIVATE plan_grid_command.cc)
 target_link_libraries(sitenav_cli PUBLIC sitenav_planner_grid_proto)
 # `sitenav run` (RunRun): one episode through sitenav-orchestrator, followed live.
 target_sources(sitenav_cli PRIVATE run_command.cc)
+# `sitenav bench` (RunBench): an episode set as a benchmark through sitenav-orchestrator, with its report.
+target_sources(sitenav_cli PRIVATE bench_command.cc)
+target_link_libraries(sitenav_cli PRIVATE sitenav_orchestrator_benchmark_report)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)

@@ -36,6 +36,8 @@ const std::vector<Command>& Commands() {
        "inspect --building=FILE.ifc|ID --from=CODE --to=CODE | objectnav --building=... --from=x,y,z --target=CATEGORY | "
        "landair --building=... --from=x,y,z --to=x,y,z  [--agent=expert|vlm|frontier|value_map] [--out=DIR]",
        RunRun},
+      {"bench", "run an episode set with agents as a benchmark through the orchestrator; report tables, JSON, CSV",
+       "--episodes=FILE --agents=KIND|NAME:KIND,... [--parallel=4] [--y_up] [--out=DIR]", RunBench},
   };
   return *commands;
 }

@@ -44,6 +44,7 @@ int RunBim(const std::vector<std::string>& args);
 int RunMap(const std::vector<std::string>& args);
 int RunPlan(const std::vector<std::string>& args);
 int RunRun(const std::vector<std::string>& args);
+int RunBench(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
 
