@@ -114,10 +114,8 @@ int RunBench(const std::vector<std::string>& args) {
   if (!bytes.ok()) return Fail(bytes.status());
   absl::StatusOr<std::vector<v1::AgentSpec>> agents = ParseAgents(absl::GetFlag(FLAGS_agents));
   if (!agents.ok()) return Fail(agents.status());
-  std::vector<Target> targets;
-  const std::string server = absl::GetFlag(FLAGS_server);
-  if (!ResolveTargets({server.empty() ? std::string("orchestrator") : server}, &targets)) return 1;
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = NewChannel(targets[0].address);
+  std::string address;
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ServerChannel("orchestrator", &address);
   if (!channel.ok()) return Fail(channel.status());
   auto stub = v1::OrchestratorService::NewStub(*channel);
 
@@ -148,7 +146,7 @@ int RunBench(const std::vector<std::string>& args) {
     if (!status.ok()) return Fail(Annotate(status, "CreateBenchmark"));
   }
   const std::string id = created.benchmark().benchmark_id();
-  std::fprintf(stderr, "benchmark    %s on %s: %u runs\n", id.c_str(), targets[0].address.c_str(),
+  std::fprintf(stderr, "benchmark    %s on %s: %u runs\n", id.c_str(), address.c_str(),
                created.benchmark().progress().total());
   absl::StatusOr<v1::BenchmarkEvent> last = Follow(*stub, id);
   if (!last.ok()) return Fail(Annotate(last.status(), "WatchBenchmark"));

@@ -101,9 +101,7 @@ int IngestLocally(const std::string& path) {
 }
 
 absl::StatusOr<std::unique_ptr<v1::BimService::Stub>> Connect() {
-  std::vector<Target> targets;
-  if (!ResolveTargets({absl::GetFlag(FLAGS_server)}, &targets)) return absl::InvalidArgumentError("--server: bad target");
-  SITENAV_ASSIGN_OR_RETURN(auto channel, NewChannel(targets[0].address));
+  SITENAV_ASSIGN_OR_RETURN(auto channel, ServerChannel("bim"));
   return v1::BimService::NewStub(channel);
 }
 

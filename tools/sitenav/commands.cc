@@ -2,8 +2,14 @@
 
 #include <cstdio>
 
+#include "absl/flags/declare.h"
+#include "absl/flags/flag.h"
+#include "absl/strings/str_cat.h"
+#include "common/client.h"
 #include "common/config.h"
 #include "common/services.h"
+
+ABSL_DECLARE_FLAG(std::string, server);
 
 namespace sitenav::cli {
 
@@ -59,6 +65,17 @@ bool ResolveTargets(const std::vector<std::string>& args, std::vector<Target>* t
     }
   }
   return true;
+}
+
+absl::StatusOr<std::shared_ptr<grpc::Channel>> ServerChannel(std::string_view default_service, std::string* address) {
+  const std::string server = absl::GetFlag(FLAGS_server);
+  const std::string target = server.empty() ? std::string(default_service) : server;
+  std::vector<Target> targets;
+  if (!ResolveTargets({target}, &targets)) {
+    return absl::InvalidArgumentError(absl::StrCat("--server: '", target, "' is neither a service nor host:port"));
+  }
+  if (address) *address = targets[0].address;
+  return NewChannel(targets[0].address);
 }
 
 }  // namespace sitenav::cli

@@ -6,9 +6,16 @@
 #ifndef SITENAV_TOOLS_SITENAV_COMMANDS_H_
 #define SITENAV_TOOLS_SITENAV_COMMANDS_H_
 
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace grpc {
+class Channel;
+}  // namespace grpc
 
 namespace sitenav::cli {
 
@@ -32,6 +39,12 @@ struct Target {
 // Resolves `args` to targets; no args = all seven services. False (with a message on stderr) when an
 // argument is neither a service name nor host:port.
 bool ResolveTargets(const std::vector<std::string>& args, std::vector<Target>* targets);
+
+// A channel (common/client.h NewChannel) to --server, or to `default_service` when --server is empty;
+// `address` (may be null) gets its host:port. INVALID_ARGUMENT naming --server for a target that is
+// neither a service nor host:port.
+absl::StatusOr<std::shared_ptr<grpc::Channel>> ServerChannel(std::string_view default_service,
+                                                             std::string* address = nullptr);
 
 int RunHealth(const std::vector<std::string>& args);
 int RunServices(const std::vector<std::string>& args);

@@ -128,17 +128,15 @@ int RouteLocally(const std::string& path, const std::string& from, const std::st
 }
 
 int RouteThroughService(const std::string& building_id, const std::string& from, const std::string& to, int k) {
-  const std::string server = absl::GetFlag(FLAGS_server);
-  std::vector<Target> targets;
-  if (!ResolveTargets({server.empty() ? "planner" : server}, &targets)) return 2;
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = NewChannel(targets[0].address);
+  std::string address;
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ServerChannel("planner", &address);
   if (!channel.ok()) return Fail(channel.status());
   auto stub = v1::PlannerService::NewStub(*channel);
   const absl::Duration timeout = absl::Seconds(absl::GetFlag(FLAGS_plan_timeout_s));
   auto call = [&](auto method, const auto& request, auto* response) {
     grpc::ClientContext context;
     SetDeadline(context, timeout);
-    return Annotate(FromGrpcStatus(((*stub).*method)(&context, request, response)), targets[0].label);
+    return Annotate(FromGrpcStatus(((*stub).*method)(&context, request, response)), address);
   };
   v1::PlanRoutesRequest plan;
   plan.set_building_id(building_id);
@@ -147,7 +145,7 @@ int RouteThroughService(const std::string& building_id, const std::string& from,
   plan.set_k(static_cast<uint32_t>(k));
   v1::PlanRoutesResponse routes;
   if (absl::Status s = call(&v1::PlannerService::Stub::PlanRoutes, plan, &routes); !s.ok()) return Fail(s);
-  std::printf("building     %s, through %s (planned in %.2f ms)\n", building_id.c_str(), targets[0].address.c_str(),
+  std::printf("building     %s, through %s (planned in %.2f ms)\n", building_id.c_str(), address.c_str(),
               routes.planning_time_s() * 1000);
   if (routes.candidates_size() == 0) {
     std::printf("no route     %s\n", routes.message().c_str());

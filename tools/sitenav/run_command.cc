@@ -213,10 +213,8 @@ int RunRun(const std::vector<std::string>& args) {
   if (args.size() != 1) return Fail(absl::InvalidArgumentError("usage: sitenav run inspect|objectnav|landair --building=... [flags]"));
   absl::StatusOr<v1::CreateEpisodeRequest> request = MakeRequest(args[0]);
   if (!request.ok()) return Fail(request.status());
-  std::vector<Target> targets;
-  const std::string server = absl::GetFlag(FLAGS_server);
-  if (!ResolveTargets({server.empty() ? std::string("orchestrator") : server}, &targets)) return 1;
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = NewChannel(targets[0].address);
+  std::string address;
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ServerChannel("orchestrator", &address);
   if (!channel.ok()) return Fail(channel.status());
   auto stub = v1::OrchestratorService::NewStub(*channel);
 
@@ -228,7 +226,7 @@ int RunRun(const std::vector<std::string>& args) {
     if (!status.ok()) return Fail(Annotate(status, "CreateEpisode"));
   }
   const std::string id = created.episode().episode_id();
-  std::fprintf(stderr, "episode      %s on %s\n", id.c_str(), targets[0].address.c_str());
+  std::fprintf(stderr, "episode      %s on %s\n", id.c_str(), address.c_str());
   absl::StatusOr<v1::EpisodeResult> result = Follow(*stub, id);
   if (!result.ok()) return Fail(Annotate(result.status(), "WatchEpisode"));
   v1::GetEpisodeResponse got;

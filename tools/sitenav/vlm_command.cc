@@ -72,10 +72,7 @@ absl::StatusOr<std::vector<v1::Image>> ReadFrames(const std::string& dir) {
 }
 
 absl::StatusOr<std::unique_ptr<v1::VlmService::Stub>> Stub() {
-  std::vector<Target> targets;
-  const std::string server = absl::GetFlag(FLAGS_server).empty() ? "vlm" : absl::GetFlag(FLAGS_server);
-  if (!ResolveTargets({server}, &targets)) return absl::InvalidArgumentError("--server: bad target");
-  SITENAV_ASSIGN_OR_RETURN(auto channel, NewChannel(targets[0].address));
+  SITENAV_ASSIGN_OR_RETURN(auto channel, ServerChannel("vlm"));
   return v1::VlmService::NewStub(channel);
 }
 
