@@ -4,7 +4,7 @@ sitenav_library(sitenav_orchestrator_metrics SOURCES episode_metrics.cc DEPS Eig
 sitenav_library(sitenav_orchestrator_expert SOURCES expert_agent.cc DEPS Eigen3::Eigen)
 # One episode against the services: the runner sets it up, an agent's policy drives it (policy.h).
 sitenav_library(sitenav_orchestrator_runner SOURCES episode_runner.cc episode_context.cc policy.cc expert_policy.cc
-                DEPS sitenav_orchestrator_metrics sitenav_orchestrator_expert sitenav_proto gRPC::grpc++
+                DEPS sitenav_orchestrator_metrics sitenav_orchestrator_expert sitenav_orchestrator_episode_set sitenav_proto gRPC::grpc++
                 PRIVATE_DEPS sitenav_common sitenav_geometry_proto)
 include(vlm_policy.cmake)
 include(object_search.cmake)

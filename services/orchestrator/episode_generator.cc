@@ -17,6 +17,7 @@
 #include "common/geometry_proto.h"
 #include "common/status.h"
 #include "grpcpp/client_context.h"
+#include "services/orchestrator/episode_set.h"
 
 namespace sitenav::orchestrator {
 namespace {
@@ -33,17 +34,7 @@ constexpr double kCurtainOnPathM = 0.05;
 constexpr double kGoalSnapM = 1.5;
 
 std::string ProfileFor(const v1::TaskQuota& quota) {
-  if (!quota.robot_profile().empty()) return quota.robot_profile();
-  switch (quota.task()) {
-    case v1::TASK_KIND_INSPECTION_ROUTE:
-      return "quadruped";
-    case v1::TASK_KIND_INTERACTIVE_OBJECT_NAV:
-      return "mobile_manipulator";
-    case v1::TASK_KIND_LAND_AIR_POINT_GOAL:
-      return "land_air";
-    default:
-      return "objectnav_agent";
-  }
+  return quota.robot_profile().empty() ? DefaultRobotProfile(quota.task()) : quota.robot_profile();
 }
 
 absl::Status CallFailed(const char* service, const char* call, const grpc::Status& status) {

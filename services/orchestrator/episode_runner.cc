@@ -11,24 +11,11 @@
 #include "common/status.h"
 #include "grpcpp/client_context.h"
 #include "services/orchestrator/episode_metrics.h"
+#include "services/orchestrator/episode_set.h"
 #include "services/orchestrator/policy.h"
 
 namespace sitenav::orchestrator {
 namespace {
-
-// The robot profile a task runs with when the episode names none (ARCHITECTURE.md parameters).
-std::string DefaultProfile(v1::TaskKind task) {
-  switch (task) {
-    case v1::TASK_KIND_INSPECTION_ROUTE:
-      return "quadruped";
-    case v1::TASK_KIND_INTERACTIVE_OBJECT_NAV:
-      return "mobile_manipulator";
-    case v1::TASK_KIND_LAND_AIR_POINT_GOAL:
-      return "land_air";
-    default:
-      return "objectnav_agent";
-  }
-}
 
 // What the set-up stages found out about the places of an inspection.
 struct Places {
@@ -169,7 +156,7 @@ class EpisodeRunner::Impl {
     } else {
       request.mutable_world()->set_world_id(spec().scene_id());
     }
-    const std::string profile_name = spec().robot_profile().empty() ? DefaultProfile(spec().task()) : spec().robot_profile();
+    const std::string profile_name = spec().robot_profile().empty() ? DefaultRobotProfile(spec().task()) : spec().robot_profile();
     if (episode_.agent().kind() == v1::AGENT_KIND_VLM) {
       SITENAV_ASSIGN_OR_RETURN(*request.mutable_robot_profile(), ProfileWithDepth(profile_name));
     } else {

@@ -589,4 +589,17 @@ absl::StatusOr<std::string> GzipDecompress(std::string_view bytes, size_t max_by
   return out;
 }
 
+std::string DefaultRobotProfile(v1::TaskKind task) {
+  switch (task) {
+    case v1::TASK_KIND_INSPECTION_ROUTE:
+      return "quadruped";
+    case v1::TASK_KIND_INTERACTIVE_OBJECT_NAV:
+      return "mobile_manipulator";
+    case v1::TASK_KIND_LAND_AIR_POINT_GOAL:
+      return "land_air";
+    default:
+      return "objectnav_agent";
+  }
+}
+
 }  // namespace sitenav::orchestrator

@@ -63,6 +63,9 @@ absl::StatusOr<std::string> SerializeEpisodeSet(const v1::EpisodeSet& set, const
 // non-negative radii. The error names the first bad episode's index and field.
 absl::Status ValidateEpisodeSet(const v1::EpisodeSet& set);
 
+// The robot profile a task runs with when an episode names none (ARCHITECTURE.md parameters).
+std::string DefaultRobotProfile(v1::TaskKind task);
+
 // gzip of `bytes`, and its inverse (INVALID_ARGUMENT for corrupt data or more than `max_bytes` out).
 absl::StatusOr<std::string> GzipCompress(std::string_view bytes);
 absl::StatusOr<std::string> GzipDecompress(std::string_view bytes, size_t max_bytes);

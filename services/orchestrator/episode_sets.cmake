@@ -4,7 +4,7 @@ find_package(ZLIB REQUIRED)
 sitenav_library(sitenav_orchestrator_episode_set SOURCES episode_set.cc
                 DEPS sitenav_proto PRIVATE_DEPS sitenav_common sitenav_geometry_proto nlohmann_json::nlohmann_json ZLIB::ZLIB)
 sitenav_library(sitenav_orchestrator_episode_generator SOURCES episode_generator.cc
-                DEPS sitenav_proto gRPC::grpc++ PRIVATE_DEPS sitenav_common sitenav_geometry_proto)
+                DEPS sitenav_orchestrator_episode_set sitenav_proto gRPC::grpc++ PRIVATE_DEPS sitenav_common sitenav_geometry_proto)
 
 if(SITENAV_BUILD_TESTS)
   sitenav_test(orchestrator_episode_set_test SOURCES episode_set_test.cc
