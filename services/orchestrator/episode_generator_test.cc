@@ -7,14 +7,13 @@
 
 #include "Eigen/Core"
 #include "absl/strings/match.h"
-#include "common/bim_client.h"
 #include "common/client.h"
-#include "common/file.h"
 #include "common/geometry_proto.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "grpcpp/client_context.h"
 #include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
+#include "services/orchestrator/sample_building_testing.h"
 #include "services/orchestrator/episode_set.h"
 #include "tests/support/service_process.h"
 
@@ -28,15 +27,9 @@ class EpisodeGeneratorTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     bim_ = new ServiceProcess();
-    ASSERT_TRUE(bim_->Start("sitenav-bim").ok()) << bim_->Stderr();
-    auto stub = v1::BimService::NewStub(Channel(*bim_));
-    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(bytes.ok()) << bytes.status();
-    v1::IngestOptions options;
-    options.set_skip_floor_plans(true);
-    auto result = UploadIfc(*stub, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
-    ASSERT_TRUE(result.ok()) << result.status();
-    building_id_ = new std::string(result->building().building_id());
+    absl::StatusOr<std::string> building_id = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
+    ASSERT_TRUE(building_id.ok()) << building_id.status();
+    building_id_ = new std::string(*building_id);
     sim_ = new ServiceProcess();
     ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
   }

@@ -12,7 +12,7 @@ if(SITENAV_BUILD_TESTS)
   # Generated sets on the sample building against the real sitenav-bim and sitenav-sim binaries.
   sitenav_test(orchestrator_episode_generator_test SOURCES episode_generator_test.cc
                DEPS sitenav_orchestrator_episode_generator sitenav_orchestrator_episode_set sitenav_test_support
-                    sitenav_bim_client sitenav_common sitenav_geometry_proto TIMEOUT 600)
+                    sitenav_orchestrator_sample_building_testing sitenav_common sitenav_geometry_proto TIMEOUT 600)
   target_compile_definitions(orchestrator_episode_generator_test PRIVATE
                              SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()

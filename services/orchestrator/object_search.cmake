@@ -12,7 +12,7 @@ if(SITENAV_BUILD_TESTS)
   sitenav_test(orchestrator_detector_test SOURCES detector_test.cc DEPS sitenav_orchestrator_detector)
   # ObjectNav episodes against the real sitenav-bim, sitenav-sim, sitenav-mapping and sitenav-vlm binaries.
   sitenav_test(orchestrator_object_search_test SOURCES object_search_policy_test.cc
-               DEPS sitenav_orchestrator_runner sitenav_test_support sitenav_bim_client sitenav_common TIMEOUT 600)
+               DEPS sitenav_orchestrator_runner sitenav_orchestrator_sample_building_testing sitenav_test_support sitenav_common TIMEOUT 600)
   target_compile_definitions(orchestrator_object_search_test PRIVATE
                              SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()
