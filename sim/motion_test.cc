@@ -444,6 +444,104 @@ TEST(MotionTest, QuadrupedWalksUpAndDownTheSampleStairsToTheNextStorey) {
   EXPECT_NEAR(floors[1], level2, 1e-4);
 }
 
+// Ground under (x, y) within 5 cm of `z`.
+bool FloorAt(const World& world, double x, double y, double z) {
+  const auto hit = world.CastRay({x, y, z + 0.05}, {x, y, z - 0.05});
+  return hit.has_value();
+}
+
+// Every door with floor on both sides (the exterior doors open onto nothing), both ways, straight
+// through at the middle and as far off it as the body fits, for every robot on land: a door the navmesh
+// leads through must let the body through. Turning in the opening always works.
+TEST(MotionTest, EveryRobotPassesEveryInteriorDoorOfTheSampleBuildingBothWays) {
+  const Building& b = SampleBuilding();
+  ASSERT_NE(b.world, nullptr);
+  constexpr double kApproachM = 0.8;  // start and end this far from the door's centre line
+  for (const RobotProfile& profile : RobotProfiles()) {
+    SCOPED_TRACE(profile.name);
+    const MotionModel motion = MakeMotion(b.world.get(), profile.name);
+    const double r = profile.body_radius_m, step = profile.action_space.forward_step_m;
+    int doors = 0;
+    for (const bim::Opening& door : b.model.doors) {
+      const Vector2d centre = door.position.head<2>(), n = door.normal.normalized(), along(-n.y(), n.x());
+      const double z = door.position.z();
+      const Vector2d a = centre - kApproachM * n, c = centre + kApproachM * n;
+      if (!FloorAt(*b.world, a.x(), a.y(), z) || !FloorAt(*b.world, c.x(), c.y(), z)) continue;
+      ++doors;
+      const double slack = 0.5 * door.width_m - r - 0.02;  // off the middle, 2 cm from the jamb
+      ASSERT_GT(slack, 0) << "door at " << door.position.transpose() << " is narrower than " << profile.name;
+      for (double side : {1.0, -1.0}) {
+        for (double offset : {0.0, slack, -slack}) {
+          const Vector2d dir = side * n;
+          const Vector2d start = centre - kApproachM * dir + offset * along;
+          SCOPED_TRACE(::testing::Message() << "door at " << door.position.transpose() << " heading "
+                                            << dir.transpose() << " offset " << offset);
+          auto placed = motion.Place({{start.x(), start.y(), z}, std::atan2(dir.y(), dir.x())});
+          ASSERT_TRUE(placed.ok()) << placed.status();
+          Driver drive{motion, *placed, {}};
+          const int limit = static_cast<int>(std::ceil(2 * kApproachM / step)) + 2;
+          drive.ForwardWhile([&] { return (drive.xy() - centre).dot(dir) < kApproachM - 1e-6; }, limit);
+          EXPECT_GE((drive.xy() - centre).dot(dir), kApproachM - 1e-6)
+              << "stuck at " << drive.state.pose.position.transpose();
+          EXPECT_NEAR((drive.xy() - centre).dot(along), offset, 1e-6);
+          EXPECT_NEAR(drive.state.pose.position.z(), z, 0.02);
+          EXPECT_EQ(drive.state.collision_count, 0u);
+          // In the opening itself (the body reaching into the jambs' plane), turns execute either way.
+          auto inside = motion.Place({{centre.x() + offset * along.x(), centre.y() + offset * along.y(), z}, 0});
+          ASSERT_TRUE(inside.ok()) << inside.status();
+          RobotState turning = *inside;
+          for (Action turn : {Action::kTurnLeft, Action::kTurnRight}) {
+            const ActionOutcome out = motion.Step(turn, &turning);
+            EXPECT_TRUE(out.executed);
+            EXPECT_FALSE(out.collided);
+            EXPECT_NE(out.turned_rad, 0);
+          }
+        }
+      }
+    }
+    EXPECT_GE(doors, 50) << "interior doors of the sample building";
+  }
+}
+
+// Where benchmark episodes' expert got stuck on the sample building (no clutter): the navmesh says
+// navigable, and the quadruped could not move in any direction there, walls or not (the ground probe
+// fell through the long slab triangles). Now a heading is blocked only where the body, swept along it
+// above the step height, meets something.
+TEST(MotionTest, RobotsAreNeverStuckWhereTheExpertWasStuck) {
+  const Building& b = SampleBuilding();
+  ASSERT_NE(b.world, nullptr);
+  for (const char* name : {"quadruped", "land_air"}) {
+    const MotionModel motion = MakeMotion(b.world.get(), name);
+    const RobotProfile& p = motion.profile();
+    const Cylinder lifted{p.body_radius_m, 0.5 * (p.body_height_m - p.max_step_height_m)};
+    for (const Vector3d& where : {Vector3d(7.8, 9.4, 3.6), Vector3d(19.8, 8.5, 7.2), Vector3d(16.4, 8.6, 3.6),
+                                  Vector3d(34.8, 3.9, 3.6), Vector3d(36.7, 3.6, 7.2)}) {
+      SCOPED_TRACE(::testing::Message() << name << " at " << where.transpose());
+      int free_headings = 0;
+      for (int k = 0; k < 24; ++k) {
+        const double yaw = k * M_PI / 12;
+        auto placed = motion.Place({where, yaw});
+        ASSERT_TRUE(placed.ok()) << placed.status();
+        RobotState state = *placed;
+        const ActionOutcome forward = motion.Step(Action::kMoveForward, &state);
+        // Grazing a wall the body touches is a collision (losing the skin), yet the robot goes on.
+        if ((state.pose.position - where).head<2>().norm() > 0.95 * p.action_space.forward_step_m) {
+          ++free_headings;
+        } else {
+          const Vector3d centre = where + (p.max_step_height_m + lifted.half_height_m) * Vector3d::UnitZ();
+          const Vector3d ahead = p.action_space.forward_step_m * Vector3d(std::cos(yaw), std::sin(yaw), 0);
+          EXPECT_TRUE(b.world->SweepCylinder(lifted, centre, centre + ahead).has_value())
+              << "blocked at yaw " << yaw << " with nothing in the way, moved " << forward.moved_m;
+        }
+        const ActionOutcome turn = motion.Step(Action::kTurnLeft, &state);
+        EXPECT_TRUE(turn.executed);
+        EXPECT_FALSE(turn.collided);
+      }
+      EXPECT_GE(free_headings, 8) << "of 24";
+    }
+  }
+}
+
 TEST(MotionTest, SameActionsGiveBitIdenticalStates) {
   const Building& b = SampleBuilding();
   ASSERT_NE(b.world, nullptr);

@@ -59,6 +59,72 @@ PlaceRequest Corridor() {
   return request;
 }
 
+// Following the navmesh's path through a door (the privileged expert's way, with discrete turns) never
+// leaves the robot stuck: where the navmesh leads, the body goes. The doors are where benchmark episodes
+// got stuck: D203 (x 8, second storey) and D306 (x 20, third storey), entered diagonally both ways.
+TEST(SimSessionTest, NavmeshPathsThroughDoorsAreWalkable) {
+  struct Door {
+    Eigen::Vector3d centre;
+    Eigen::Vector2d normal;
+  };
+  const Door doors[] = {{{8, 9, 3.6}, {0, -1}}, {{20, 9, 7.2}, {0, 1}}};
+  for (const char* profile : {"quadruped", "land_air"}) {
+    auto session = MustCreate(std::string("door-") + profile, profile);
+    ASSERT_TRUE(session);
+    for (const Door& door : doors) {
+      for (double side : {1.0, -1.0}) {
+        const Eigen::Vector2d n = side * door.normal, along(-n.y(), n.x());
+        const Eigen::Vector2d from = door.centre.head<2>() - 1.5 * n + 0.6 * along;
+        const Eigen::Vector2d to = door.centre.head<2>() + 1.5 * n - 0.6 * along;
+        SCOPED_TRACE(::testing::Message() << profile << " from " << from.transpose() << " to " << to.transpose());
+        const double z = door.centre.z();
+        auto path = session->navmesh().ShortestPath({from.x(), from.y(), z}, {to.x(), to.y(), z});
+        ASSERT_TRUE(path.ok() && path->reachable());
+        PlaceRequest start;
+        start.pose = Pose{path->points.front(), std::atan2(n.y(), n.x())};
+        start.snap_to_navmesh = true;
+        auto placed = session->Place(start);
+        ASSERT_TRUE(placed.ok()) << placed.status();
+        const double half_turn = 0.5 * FindRobotProfile(profile)->action_space.turn_angle_rad;
+        size_t next = 1;
+        Pose pose = placed->robot.pose;
+        for (int i = 0; i < 120 && next < path->points.size(); ++i) {
+          const Eigen::Vector2d to_corner = path->points[next].head<2>() - pose.position.head<2>();
+          if (to_corner.norm() < 0.2) {
+            ++next;
+            continue;
+          }
+          const double error = std::remainder(std::atan2(to_corner.y(), to_corner.x()) - pose.yaw_rad, 2 * M_PI);
+          const Action action =
+              std::abs(error) > half_turn ? (error > 0 ? Action::kTurnLeft : Action::kTurnRight) : Action::kMoveForward;
+          auto step = session->Step({action}, {});
+          ASSERT_TRUE(step.ok()) << step.status();
+          if (action == Action::kMoveForward) {
+            ASSERT_GT(step->results[0].moved_m, 0.01) << "stuck at " << pose.position.transpose();
+          }
+          pose = step->state.robot.pose;
+        }
+        EXPECT_EQ(next, path->points.size()) << "ended at " << pose.position.transpose();
+        EXPECT_NEAR(pose.position.z(), z, 0.02);
+      }
+    }
+  }
+}
+
+// The navmesh keeps every robot's whole body clear: a path it gives is one the body fits through.
+TEST(NavmeshConfigForTest, TheNavmeshAgentIsNoSmallerThanTheBodyAndClimbsNoHigher) {
+  for (const RobotProfile& profile : RobotProfiles()) {
+    SCOPED_TRACE(profile.name);
+    const NavmeshConfig config = NavmeshConfigFor(profile);
+    EXPECT_GE(config.agent_radius_m, profile.body_radius_m);  // the body is a cylinder: half-width = radius
+    EXPECT_GE(config.agent_height_m, profile.body_height_m);
+    EXPECT_LE(config.max_climb_m, profile.max_step_height_m);
+    if (profile.max_slope_rad > 0) {
+      EXPECT_LE(config.max_slope_rad, profile.max_slope_rad);
+    }
+  }
+}
+
 TEST(SimSessionTest, PlacesStepsAndRendersDeterministically) {
   auto a = MustCreate("a");
   auto b = MustCreate("b");

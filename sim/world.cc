@@ -22,6 +22,12 @@ namespace {
 constexpr btScalar kCylinderMargin = 0.01;
 // A contact counts as opposing the motion when its normal has at least this component against it.
 constexpr double kOpposingCosine = 1e-3;
+// Longest triangle edge Bullet is given. Its convex casts (GJK conservative advancement, single
+// precision) miss triangles tens of metres long: a 0.28 m disc swept down onto the sample building's
+// storey slabs, triangulated into 50 m slivers, fell through at a quarter to two fifths of the places
+// probed around where the robot got stuck (edges up to 16 m were still hit everywhere). Splitting keeps
+// the surface exactly where it is.
+constexpr float kMaxCollisionEdgeM = 2.0f;
 
 btVector3 Bt(const Eigen::Vector3d& v) { return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z())); }
 Eigen::Vector3d Eig(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
@@ -106,8 +112,51 @@ struct TriangleOverlapCallback : btTriangleCallback {
 
 }  // namespace
 
+// The triangles of `mesh` bisected across their longest edge until no edge is longer than
+// kMaxCollisionEdgeM, in the mesh's order, with the same winding. An edge is split at its midpoint from
+// either of its triangles, through a shared vertex, so the surface stays closed where it was.
+struct CollisionMesh {
+  std::vector<Eigen::Vector3f> vertices;
+  std::vector<Eigen::Vector3i> triangles;
+  std::vector<int> source;  // per triangle: its triangle in the WorldMesh
+
+  explicit CollisionMesh(const WorldMesh& mesh) : vertices(mesh.vertices) {
+    for (size_t t = 0; t < mesh.triangle_count(); ++t) Split(mesh.triangles[t], static_cast<int>(t));
+  }
+
+ private:
+  void Split(const Eigen::Vector3i& tri, int from) {
+    int longest = 0;
+    float length = 0;
+    for (int e = 0; e < 3; ++e) {
+      const float l = (vertices[tri[(e + 1) % 3]] - vertices[tri[e]]).squaredNorm();
+      if (l > length) {
+        length = l;
+        longest = e;
+      }
+    }
+    if (length <= kMaxCollisionEdgeM * kMaxCollisionEdgeM) {
+      triangles.push_back(tri);
+      source.push_back(from);
+      return;
+    }
+    const int a = tri[longest], b = tri[(longest + 1) % 3], c = tri[(longest + 2) % 3];
+    const int m = Midpoint(a, b);
+    Split(Eigen::Vector3i(a, m, c), from);
+    Split(Eigen::Vector3i(m, b, c), from);
+  }
+  int Midpoint(int a, int b) {
+    const std::pair<int, int> key = std::minmax(a, b);
+    auto [it, added] = midpoints_.try_emplace(key, static_cast<int>(vertices.size()));
+    if (added) vertices.push_back(0.5f * (vertices[key.first] + vertices[key.second]));
+    return it->second;
+  }
+  std::map<std::pair<int, int>, int> midpoints_;
+};
+
 struct World::Impl {
   WorldMesh mesh;
+  std::unique_ptr<CollisionMesh> collision;  // what Bullet reads; its triangle indices map to the mesh's
   std::unique_ptr<btTriangleIndexVertexArray> arrays;
   std::unique_ptr<btBvhTriangleMeshShape> mesh_shape;
   std::unique_ptr<btCollisionObject> mesh_object;
@@ -121,9 +170,16 @@ struct World::Impl {
   BodyId next_body = 1;
   Eigen::Vector3d mesh_min, mesh_max;  // Bounds of the mesh, computed once
 
-  WorldHit MeshHit(int triangle) const {
+  // The mesh triangle of a collision triangle (-1 for none).
+  int SourceTriangle(int collision_triangle) const {
+    return collision_triangle >= 0 && static_cast<size_t>(collision_triangle) < collision->source.size()
+               ? collision->source[collision_triangle]
+               : -1;
+  }
+  WorldHit MeshHit(int collision_triangle) const {
     WorldHit hit;
     hit.body = kStaticMeshBody;
+    const int triangle = SourceTriangle(collision_triangle);
     hit.triangle = triangle;
     if (triangle >= 0 && static_cast<size_t>(triangle) < mesh.triangle_count()) {
       hit.class_id = mesh.triangle_class[triangle];
@@ -178,11 +234,13 @@ absl::StatusOr<std::unique_ptr<World>> World::Create(WorldMesh mesh) {
   }
   auto impl = std::make_unique<Impl>();
   impl->mesh = std::move(mesh);
-  WorldMesh& m = impl->mesh;
-  // Bullet reads the mesh in place (float vertices, int indices: Bullet's own single-precision types).
+  impl->collision = std::make_unique<CollisionMesh>(impl->mesh);
+  CollisionMesh& m = *impl->collision;
+  // Bullet reads the collision mesh in place (float vertices, int indices: Bullet's own single-precision
+  // types).
   static_assert(sizeof(btScalar) == sizeof(float), "Debian's Bullet is single precision");
   impl->arrays = std::make_unique<btTriangleIndexVertexArray>(
-      static_cast<int>(n), m.triangles[0].data(), static_cast<int>(sizeof(Eigen::Vector3i)),
+      static_cast<int>(m.triangles.size()), m.triangles[0].data(), static_cast<int>(sizeof(Eigen::Vector3i)),
       static_cast<int>(m.vertices.size()), m.vertices[0].data(), static_cast<int>(sizeof(Eigen::Vector3f)));
   impl->mesh_shape = std::make_unique<btBvhTriangleMeshShape>(impl->arrays.get(), /*useQuantizedAabbCompression=*/true);
   impl->mesh_shape->setMargin(0);
@@ -377,8 +435,9 @@ bool World::InsideSolid(const Eigen::Vector3d& point, double reach_m) const {
     ClosestRayCallback callback;
     btCollisionWorld::rayTestSingle(At(point), At(point + reach_m * d), const_cast<btCollisionObject*>(object),
                                     object->getCollisionShape(), object->getWorldTransform(), callback);
-    if (!callback.hasHit() || callback.triangle < 0) return false;
-    const Eigen::Vector3i& t = m.triangles[callback.triangle];
+    const int triangle = impl_->SourceTriangle(callback.triangle);
+    if (!callback.hasHit() || triangle < 0) return false;
+    const Eigen::Vector3i& t = m.triangles[triangle];
     const Eigen::Vector3d a = m.vertices[t[0]].cast<double>();
     const Eigen::Vector3d front = (m.vertices[t[1]].cast<double>() - a).cross(m.vertices[t[2]].cast<double>() - a);
     if (front.dot(d) <= 0) return false;  // the first surface faces the point: the point is outside it

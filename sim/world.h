@@ -8,6 +8,8 @@
 //
 // World frame: Z up, metres. Queries take a filter: rigid bodies and the static mesh block, bodies added
 // as passable (soft curtains and tarps, seed 002) are seen only by queries that ask for them.
+// Bullet is given the mesh with its long triangles split (edges of at most 2 m: its convex casts miss
+// triangles tens of metres long); hits still name the mesh's own triangle.
 // Queries are const and safe to run from several threads at once; AddBox / MoveBox / RemoveBox need
 // exclusive access. Results depend only on the world and the query (no hidden state), so a sequence of
 // queries is deterministic.

@@ -142,6 +142,50 @@ TEST(WorldTest, OverlapsAndInsideSolid) {
   (void)pillar;
 }
 
+// Storey slabs come from BIM as large polygons with holes, triangulated into slivers tens of metres long
+// (these six are the sample building's second-storey slab around its corridors).
+TEST(WorldTest, DiscSweptDownLandsOnEveryPointOfLongSliverTriangles) {
+  WorldMesh mesh = testing::EmptyMesh();
+  const Eigen::Vector3f corners[][3] = {{{0.3f, 10.6f, 0}, {0, 0, 0}, {50, 0, 0}},
+                                        {{0.3f, 10.6f, 0}, {50, 0, 0}, {3.9f, 10.6f, 0}},
+                                        {{3.9f, 10.6f, 0}, {50, 0, 0}, {3.9f, 14.7f, 0}},
+                                        {{3.9f, 14.7f, 0}, {50, 0, 0}, {35, 15, 0}},
+                                        {{35, 15, 0}, {50, 0, 0}, {35, 27, 0}},
+                                        {{35, 27, 0}, {50, 0, 0}, {45.6f, 23.1f, 0}}};
+  for (const auto& triangle : corners) {
+    const int first = static_cast<int>(mesh.vertices.size());
+    for (const Eigen::Vector3f& corner : triangle) mesh.vertices.push_back(corner);
+    mesh.triangles.emplace_back(first, first + 1, first + 2);
+    mesh.triangle_class.push_back(kFloor);
+    mesh.triangle_instance.push_back(1);
+  }
+  mesh.instances.resize(1);
+  auto world = World::Create(mesh);
+  ASSERT_TRUE(world.ok()) << world.status();
+  const Cylinder disc{0.28, 0.02};  // the quadruped's ground probe (sim/motion.cc)
+  int probes = 0, misses = 0;
+  for (double x = 1.0; x < 45; x += 0.37) {
+    for (double y = 0.5; y < 10; y += 0.23) {
+      ++probes;
+      const auto hit = (*world)->SweepCylinder(disc, {x, y, 0.22}, {x, y, -0.18});
+      if (!hit || std::abs(hit->fraction - 0.5) > 1e-3) {
+        ++misses;
+        continue;
+      }
+      EXPECT_GT(hit->normal.z(), 0.99);  // GJK normals of the rounded rim wander by a few degrees
+      EXPECT_EQ(hit->class_id, kFloor);
+      EXPECT_EQ(hit->instance_id, 1u);
+      EXPECT_GE(hit->triangle, 0);
+      EXPECT_LT(hit->triangle, 6);  // a triangle of the mesh, whatever Bullet was given
+    }
+  }
+  EXPECT_EQ(misses, 0) << "of " << probes << " probes";
+  // Rays report the mesh's own triangle: the one under the point.
+  const auto ray = (*world)->CastRay({43.5, 16.7, 1}, {43.5, 16.7, -1});
+  ASSERT_TRUE(ray.has_value());
+  EXPECT_EQ(ray->triangle, 5);
+}
+
 TEST(WorldTest, FloorHeightsAreTheLargeHorizontalFloorSurfaces) {
   WorldMesh mesh = FloorMesh();
   AddBlock(&mesh, {-10, -10, 2.8f}, {10, 10, 3.0f}, kFloor);  // next storey

@@ -66,6 +66,11 @@ add_test(NAME run_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_cli_test.sh $
 set_tests_properties(run_cli_test PROPERTIES TIMEOUT 300 LABELS orchestrator RUN_SERIAL TRUE
                      ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 
+# sitenav sets generate / export through the native stack (tools/stack with a port offset) on the sample building.
+add_test(NAME sets_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sets_cli_test.sh ${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc)
+set_tests_properties(sets_cli_test PROPERTIES TIMEOUT 300 LABELS orchestrator RUN_SERIAL TRUE
+                     ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
 # tests/contract/run (the contract suite against a running stack) against a live native stack.
 add_test(NAME contract_run_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/contract/run_test.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(contract_run_test PROPERTIES TIMEOUT 120 LABELS "contract;stack" RUN_SERIAL TRUE
@@ -79,3 +84,10 @@ set_tests_properties(python_client_test PROPERTIES TIMEOUT 120 LABELS python RUN
 # deploy/ and docker-compose.yml: structure against common/services.h, kustomize, compose config, promtool.
 add_test(NAME deploy_test COMMAND ${SITENAV_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/deploy/tests -v)
 set_tests_properties(deploy_test PROPERTIES TIMEOUT 120 LABELS deploy)
+
+# The stack in containers (issue 10): base image, image builds, compose up, contract suite, CLI and Python
+# episodes, Prometheus targets, the simulator killed mid-episode, down -v. Skipped (exit 77, said in the
+# output) where no Docker engine runs. Uses the default ports, so it runs alone.
+add_test(NAME compose_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/compose_test.sh)
+set_tests_properties(compose_test PROPERTIES TIMEOUT 3600 LABELS docker RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+                     ENVIRONMENT "SITENAV_BUILD_DIR=${CMAKE_BINARY_DIR};SITENAV_PY_GEN_DIR=${CMAKE_BINARY_DIR}/python_gen")

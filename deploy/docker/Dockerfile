@@ -31,7 +31,8 @@ RUN /src/tools/setup && apt-get clean && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
 ARG BUILD_JOBS=
-RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release \
+# The images ship the services and the CLI only; the test target below adds the tests to this tree.
+RUN cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSITENAV_BUILD_TESTS=OFF -DSITENAV_BUILD_BENCHMARKS=OFF \
  && cmake --build build ${BUILD_JOBS:+--parallel ${BUILD_JOBS}}
 # Stage what the runtime image takes: the SiteNav executables (stripped) and the Debian packages that own
 # the shared libraries they link to (derived with ldd + dpkg, so the list follows the code).
@@ -153,4 +154,7 @@ ENTRYPOINT ["python3"]
 
 FROM builder AS test
 # Tests labelled shared_data read ../shared/data/ifc, which lies outside the build context.
-RUN ctest --test-dir build --output-on-failure -LE shared_data
+ARG BUILD_JOBS=
+RUN cmake -S . -B build -DSITENAV_BUILD_TESTS=ON -DSITENAV_BUILD_BENCHMARKS=ON \
+ && cmake --build build ${BUILD_JOBS:+--parallel ${BUILD_JOBS}} \
+ && ctest --test-dir build --output-on-failure -LE shared_data

@@ -53,37 +53,82 @@ CellBox CellBox::OfRect(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi, do
                  static_cast<int>(std::floor(hi.y() / resolution_m - 0.5))};
 }
 
-CellBox TreeBounds(const octomap::OcTree& tree) {
-  if (tree.size() == 0) return CellBox{};
-  double x0, y0, z0, x1, y1, z1;
-  tree.getMetricMin(x0, y0, z0);
-  tree.getMetricMax(x1, y1, z1);
-  const double r = tree.getResolution();
-  // Leaf bounds lie on voxel borders: shrink by half a voxel to get the cells inside.
-  return CellBox{CellOf(x0 + 0.5 * r, r), CellOf(y0 + 0.5 * r, r), CellOf(x1 - 0.5 * r, r), CellOf(y1 - 0.5 * r, r)};
+namespace {
+
+// Extends `bounds` (keys) by the XY key ranges of the leaves under `node`, whose key box starts at
+// (x0, y0) and spans `size` keys; subtrees that cannot widen the bounds are skipped.
+void ExtendLeafKeyBounds(const octomap::OcTree& tree, const octomap::OcTreeNode* node, int x0, int y0, int size,
+                         CellBox* bounds) {
+  const int x1 = x0 + size - 1, y1 = y0 + size - 1;
+  if (!bounds->empty() && x0 >= bounds->i_min && x1 <= bounds->i_max && y0 >= bounds->j_min && y1 <= bounds->j_max) {
+    return;
+  }
+  if (!tree.nodeHasChildren(node)) {
+    bounds->Extend(CellBox{x0, y0, x1, y1});
+    return;
+  }
+  const int half = size / 2;
+  for (unsigned pos = 0; pos < 8; ++pos) {  // OctoMap's child order: x is bit 0, y bit 1
+    if (!tree.nodeChildExists(node, pos)) continue;
+    ExtendLeafKeyBounds(tree, tree.getNodeChild(node, pos), x0 + (pos & 1 ? half : 0), y0 + (pos & 2 ? half : 0), half,
+                        bounds);
+  }
 }
 
-Raster<uint8_t> ProjectOccupancy(const octomap::OcTree& tree, const CellBox& box, double floor_z_m,
-                                 const HeightBand& band, Raster<float>* top_height_m) {
-  Raster<uint8_t> costs(box, kUnknownCost);
-  if (top_height_m != nullptr) *top_height_m = Raster<float>(box, std::numeric_limits<float>::quiet_NaN());
-  if (box.empty() || tree.size() == 0) return costs;
-  const double r = tree.getResolution();
-  const octomap::OcTreeKey lo(AxisKey(box.i_min), AxisKey(box.j_min),
-                              AxisKey(CellOf(floor_z_m + band.min_m, r)));
-  const octomap::OcTreeKey hi(AxisKey(box.i_max), AxisKey(box.j_max),
-                              AxisKey(CellOf(floor_z_m + band.max_m, r)));
-  const int offset = static_cast<int>(lo[0]) - box.i_min;  // key - cell, the same on every axis
-  for (auto it = tree.begin_leafs_bbx(lo, hi), end = tree.end_leafs_bbx(); it != end; ++it) {
-    const octomap::OcTreeKey corner = it.getIndexKey();
-    const int size = 1 << (tree.getTreeDepth() - it.getDepth());
-    const bool occupied = tree.isNodeOccupied(*it);
+}  // namespace
+
+CellBox TreeBounds(const octomap::OcTree& tree) {
+  if (tree.size() == 0 || tree.getRoot() == nullptr) return CellBox{};
+  // The const getMetricMin/Max walk every leaf on each call (their cache is for the non-const ones); the
+  // descent above visits only the subtrees that reach beyond the bounds found so far.
+  CellBox keys;
+  ExtendLeafKeyBounds(tree, tree.getRoot(), 0, 0, 1 << tree.getTreeDepth(), &keys);
+  const int offset = static_cast<int>(AxisKey(0));  // key - cell
+  return CellBox{keys.i_min - offset, keys.j_min - offset, keys.i_max - offset, keys.j_max - offset};
+}
+
+namespace {
+
+// Paints the leaves under `node` (key box from `corner`, at `depth`) that meet the key box [lo, hi] into
+// `costs` (and `top_height_m`), as ProjectOccupancy documents: the leaves OcTree's leaf_bbx_iterator
+// visits, found by a plain descent that skips the subtrees outside the box (the iterator's bookkeeping
+// cost more than the painting).
+struct Projection {
+  const octomap::OcTree& tree;
+  octomap::OcTreeKey lo, hi;
+  int offset;  // key - cell
+  double floor_z_m;
+  Raster<uint8_t>* costs;
+  Raster<float>* top_height_m;
+
+  void Visit(const octomap::OcTreeNode* node, const int corner[3], unsigned depth) const {
+    const int size = 1 << (tree.getTreeDepth() - depth);
+    // leaf_bbx_iterator's test, kept as it is: an inner node's span counts one key past its end.
+    const int reach = depth == tree.getTreeDepth() ? 0 : size;
+    for (int a = 0; a < 3; ++a) {
+      if (corner[a] > hi[a] || corner[a] + reach < lo[a]) return;
+    }
+    if (tree.nodeHasChildren(node)) {
+      const int half = size / 2;
+      for (unsigned pos = 0; pos < 8; ++pos) {
+        if (!tree.nodeChildExists(node, pos)) continue;
+        const int child[3] = {corner[0] + (pos & 1 ? half : 0), corner[1] + (pos & 2 ? half : 0),
+                              corner[2] + (pos & 4 ? half : 0)};
+        Visit(tree.getNodeChild(node, pos), child, depth + 1);
+      }
+      return;
+    }
+    const CellBox& box = costs->box;
+    const bool occupied = tree.isNodeOccupied(node);
     const int i0 = std::max(box.i_min, corner[0] - offset), i1 = std::min(box.i_max, corner[0] - offset + size - 1);
     const int j0 = std::max(box.j_min, corner[1] - offset), j1 = std::min(box.j_max, corner[1] - offset + size - 1);
-    const float top = static_cast<float>(it.getZ() + 0.5 * it.getSize() - floor_z_m);
+    // The node's centre as OcTree's iterators give it (keyToCoord of its centre key at its depth).
+    const int centre = depth == tree.getTreeDepth() ? corner[2] : corner[2] + size / 2;
+    const float top = static_cast<float>(tree.keyToCoord(static_cast<octomap::key_type>(centre), depth) +
+                                         0.5 * tree.getNodeSize(depth) - floor_z_m);
     for (int j = j0; j <= j1; ++j) {
       for (int i = i0; i <= i1; ++i) {
-        uint8_t& cost = costs.at(i, j);
+        uint8_t& cost = costs->at(i, j);
         if (occupied) {
           cost = kLethalCost;
           if (top_height_m != nullptr) {
@@ -96,6 +141,23 @@ Raster<uint8_t> ProjectOccupancy(const octomap::OcTree& tree, const CellBox& box
       }
     }
   }
+};
+
+}  // namespace
+
+Raster<uint8_t> ProjectOccupancy(const octomap::OcTree& tree, const CellBox& box, double floor_z_m,
+                                 const HeightBand& band, Raster<float>* top_height_m) {
+  Raster<uint8_t> costs(box, kUnknownCost);
+  if (top_height_m != nullptr) *top_height_m = Raster<float>(box, std::numeric_limits<float>::quiet_NaN());
+  if (box.empty() || tree.size() == 0 || tree.getRoot() == nullptr) return costs;
+  const double r = tree.getResolution();
+  const octomap::OcTreeKey lo(AxisKey(box.i_min), AxisKey(box.j_min),
+                              AxisKey(CellOf(floor_z_m + band.min_m, r)));
+  const octomap::OcTreeKey hi(AxisKey(box.i_max), AxisKey(box.j_max),
+                              AxisKey(CellOf(floor_z_m + band.max_m, r)));
+  const Projection projection{tree, lo, hi, static_cast<int>(lo[0]) - box.i_min, floor_z_m, &costs, top_height_m};
+  const int root[3] = {0, 0, 0};
+  projection.Visit(tree.getRoot(), root, 0);
   return costs;
 }
 

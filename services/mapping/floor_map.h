@@ -2,7 +2,7 @@
 // height band projected from the octree (independent of the 3-D filters), Nav2-style inflation, VLFM's
 // explored area (fog of war within the FOV up to the first obstacle) and frontier clusters.
 //
-//   CellBox box = TreeBounds(map.tree(), 0.05);
+//   CellBox box = TreeBounds(map.tree());
 //   Raster<uint8_t> costs = ProjectOccupancy(map.tree(), box, floor_z, {0.1, 0.8}, nullptr);
 //   InflateCosts(0.18, 3.0, 0.05, &costs);
 //   std::vector<FrontierCluster> frontiers = FindFrontiers(costs, explored.Crop(box), 5);

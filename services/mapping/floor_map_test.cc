@@ -1,6 +1,7 @@
 #include "services/mapping/floor_map.h"
 
 #include <cmath>
+#include <limits>
 
 #include "gtest/gtest.h"
 #include "services/mapping/map_session.h"
@@ -71,6 +72,78 @@ TEST(ProjectionTest, HeightBandIsIndependentOfThe3dFilter) {
   EXPECT_NE(low->costs.at(i, j), kLethalCost);
   // Below the shelf the camera saw free air in the low band.
   EXPECT_EQ(low->costs.at(CellOf(1.2, kRes), j), kFreeCost);
+}
+
+// TreeBounds descends only into subtrees that widen its bounds; it must still equal the XY cells of every
+// leaf (the metric extent OcTree::getMetricMin/Max compute by walking them all).
+TEST(TreeBoundsTest, MatchesTheLeavesExtent) {
+  WorldMesh mesh = FloorMesh();
+  AddBlock(&mesh, {2.0f, -3.0f, 0.0f}, {2.3f, 3.0f, 2.0f}, kWall);
+  MapSession session(MapConfig{});
+  EXPECT_TRUE(TreeBounds(session.map().tree()).empty());
+  for (double yaw : {0.0, 1.2, -2.5}) {
+    ASSERT_TRUE(session.Integrate(RenderDepth(mesh, CameraAt({0.3, -0.2}, 0.9, yaw, 0.2)).ToScan(DepthFilter{}), 0.0,
+                                  0.0, std::nullopt).ok());
+    const octomap::OcTree& tree = session.map().tree();
+    CellBox expected;
+    for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+      const double half = 0.5 * it.getSize();
+      expected.Extend(CellOf(it.getX() - half + 0.5 * kRes, kRes), CellOf(it.getY() - half + 0.5 * kRes, kRes));
+      expected.Extend(CellOf(it.getX() + half - 0.5 * kRes, kRes), CellOf(it.getY() + half - 0.5 * kRes, kRes));
+    }
+    const CellBox bounds = TreeBounds(tree);
+    EXPECT_EQ(bounds.i_min, expected.i_min);
+    EXPECT_EQ(bounds.j_min, expected.j_min);
+    EXPECT_EQ(bounds.i_max, expected.i_max);
+    EXPECT_EQ(bounds.j_max, expected.j_max);
+  }
+}
+
+// ProjectOccupancy descends the tree itself; it must paint what OcTree's leaf_bbx_iterator visits.
+TEST(ProjectionTest, MatchesTheLeafBoxIterator) {
+  WorldMesh mesh = FloorMesh();
+  AddBlock(&mesh, {1.5f, -1.0f, 0.0f}, {1.8f, 1.0f, 0.6f}, kWall);
+  AddBlock(&mesh, {2.5f, -2.0f, 0.0f}, {2.7f, 2.0f, 2.0f}, kWall);
+  MapSession session(MapConfig{});
+  for (double yaw : {0.0, 0.8, -0.8}) {
+    ASSERT_TRUE(session.Integrate(RenderDepth(mesh, CameraAt({0, 0}, 0.9, yaw, 0.25)).ToScan(DepthFilter{}), 0.0, 0.0,
+                                  std::nullopt).ok());
+  }
+  const octomap::OcTree& tree = session.map().tree();
+  const CellBox box = TreeBounds(tree).Padded(3);
+  for (const HeightBand band : {HeightBand{0.1, 0.8}, HeightBand{-0.2, 2.5}, HeightBand{0.65, 0.7}}) {
+    Raster<float> top;
+    const Raster<uint8_t> costs = ProjectOccupancy(tree, box, 0.0, band, &top);
+    Raster<uint8_t> expected(box, kUnknownCost);
+    Raster<float> expected_top(box, std::numeric_limits<float>::quiet_NaN());
+    const octomap::OcTreeKey lo(box.i_min + 32768, box.j_min + 32768, CellOf(band.min_m, kRes) + 32768);
+    const octomap::OcTreeKey hi(box.i_max + 32768, box.j_max + 32768, CellOf(band.max_m, kRes) + 32768);
+    for (auto it = tree.begin_leafs_bbx(lo, hi), end = tree.end_leafs_bbx(); it != end; ++it) {
+      const int size = 1 << (tree.getTreeDepth() - it.getDepth());
+      const float t = static_cast<float>(it.getZ() + 0.5 * it.getSize());
+      for (int j = std::max(box.j_min, it.getIndexKey()[1] - 32768);
+           j <= std::min(box.j_max, it.getIndexKey()[1] - 32768 + size - 1); ++j) {
+        for (int i = std::max(box.i_min, it.getIndexKey()[0] - 32768);
+             i <= std::min(box.i_max, it.getIndexKey()[0] - 32768 + size - 1); ++i) {
+          if (tree.isNodeOccupied(*it)) {
+            expected.at(i, j) = kLethalCost;
+            if (!(expected_top.at(i, j) >= t)) expected_top.at(i, j) = t;
+          } else if (expected.at(i, j) != kLethalCost) {
+            expected.at(i, j) = kFreeCost;
+          }
+        }
+      }
+    }
+    EXPECT_EQ(costs.cells, expected.cells);
+    ASSERT_EQ(top.cells.size(), expected_top.cells.size());
+    for (size_t k = 0; k < top.cells.size(); ++k) {
+      if (std::isnan(expected_top.cells[k])) {
+        EXPECT_TRUE(std::isnan(top.cells[k])) << k;
+      } else {
+        EXPECT_EQ(top.cells[k], expected_top.cells[k]) << k;
+      }
+    }
+  }
 }
 
 // A closed 6 m x 6 m room seen from one end: the FOV covers part of it, so the explored area ends on the

@@ -128,6 +128,11 @@ std::vector<Column> AllColumns() {
       {"mode_switches", m(&v1::MetricsSummary::mode_switches, 2)},
       {"vlm_calls", m(&v1::MetricsSummary::vlm_calls, 1)},
       {"vlm_latency_s", m(&v1::MetricsSummary::vlm_latency_s, 2)},
+      {"trigger_energy_J", m(&v1::MetricsSummary::trigger_energy_j, 1)},
+      {"braked_s", m(&v1::MetricsSummary::braked_time_s, 1)},
+      {"subtasks_done", m(&v1::MetricsSummary::subtasks_completed, 2)},
+      {"subtasks", m(&v1::MetricsSummary::subtask_count, 2)},
+      {"subtask_fraction", m(&v1::MetricsSummary::subtask_completion, 3)},
       {"dominant_failure", [](const v1::ReportRow& r) { return FailureName(r.dominant_failure_mode()); }},
   };
 }
@@ -136,8 +141,14 @@ std::vector<Column> AllColumns() {
 std::vector<std::string> TableColumns(const std::string& name) {
   if (name == "by_category") return {"agent", "category", "runs", "SR", "SPL"};
   if (name == "by_agent") return {"agent", "task", "runs", "failed_runs", "SR", "SPL", "FN", "FP", "NE"};
-  if (name == "land_air") return {"agent", "runs", "SR", "SPL", "time_s", "energy_J", "land_m", "air_m", "mode_switches"};
-  if (name == "inspection") return {"agent", "runs", "SR", "SPL", "nDTW", "PL_m", "vlm_calls", "dominant_failure"};
+  if (name == "land_air") {
+    return {"agent", "runs", "SR", "SPL", "time_s", "energy_J", "trigger_energy_J", "braked_s", "land_m", "air_m",
+            "mode_switches"};
+  }
+  if (name == "inspection") {
+    return {"agent", "runs", "SR", "SPL", "nDTW", "PL_m", "subtasks_done", "subtasks", "subtask_fraction", "vlm_calls",
+            "dominant_failure"};
+  }
   return {"runs", "completed", "failed_runs", "SR", "SPL", "soft_SPL", "DTG_m", "steps"};
 }
 
@@ -152,9 +163,10 @@ std::string CsvField(const std::string& s) {
 
 v1::MetricsSummary SummarizeRuns(const std::vector<const v1::Episode*>& runs) {
   v1::MetricsSummary s;
-  uint32_t completed = 0, with_reference = 0;
+  uint32_t completed = 0, with_reference = 0, with_plan = 0;
   double sr = 0, spl = 0, soft_spl = 0, dtg = 0, osr = 0, ndtw = 0, sdtw = 0, pl = 0, steps = 0, inter = 0;
   double fn = 0, fp = 0, ne = 0, time = 0, energy = 0, land = 0, air = 0, switches = 0, vlm = 0, latency = 0;
+  double trigger_energy = 0, braked = 0, subtasks_done = 0, subtasks = 0, subtask_fraction = 0;
   for (const v1::Episode* e : runs) {
     if (!Finished(e->state())) continue;
     s.set_run_count(s.run_count() + 1);
@@ -182,6 +194,14 @@ v1::MetricsSummary SummarizeRuns(const std::vector<const v1::Episode*>& runs) {
     switches += m.energy().mode_switches();
     vlm += m.vlm_calls();
     latency += m.vlm_latency_s();
+    trigger_energy += m.trigger_energy().total_energy_j();
+    braked += m.braked_time_s();
+    subtasks_done += m.subtasks_completed();
+    subtasks += m.subtask_count();
+    if (m.subtask_count() > 0) {
+      ++with_plan;
+      subtask_fraction += std::min(1.0, static_cast<double>(m.subtasks_completed()) / m.subtask_count());
+    }
     if (e->spec().reference_path().points_size() > 0) {
       ++with_reference;
       ndtw += m.ndtw();
@@ -209,7 +229,12 @@ v1::MetricsSummary SummarizeRuns(const std::vector<const v1::Episode*>& runs) {
     s.set_mode_switches(switches / n);
     s.set_vlm_calls(vlm / n);
     s.set_vlm_latency_s(latency / n);
+    s.set_trigger_energy_j(trigger_energy / n);
+    s.set_braked_time_s(braked / n);
+    s.set_subtasks_completed(subtasks_done / n);
+    s.set_subtask_count(subtasks / n);
   }
+  if (with_plan > 0) s.set_subtask_completion(subtask_fraction / with_plan);
   if (with_reference > 0) {
     s.set_ndtw(ndtw / with_reference);
     s.set_sdtw(sdtw / with_reference);

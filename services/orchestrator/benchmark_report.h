@@ -7,12 +7,14 @@
 // Rows name agents by AgentLabel (episode_store.h). Tables (ReportTable.name):
 //   "by_category": object search runs by agent and object category, SR and SPL (seed 001 table 2);
 //   "by_agent":    every run by agent and task, SR, SPL, FN, FP, NE (seed 001 table 3);
-//   "land_air":    land-air runs by agent: time, energy, land and air distance (seed 002 table III);
-//   "inspection":  inspection runs by agent: SR, SPL, nDTW, VLM calls;
+//   "land_air":    land-air runs by agent: time, energy (the simulator's and the trigger's, whose clock
+//                  includes the time braked for verdicts), braked time, land and air distance (seed 002 table III);
+//   "inspection":  inspection runs by agent: SR, SPL, nDTW, sub-tasks completed of the plan's, VLM calls;
 //   "overall":     one row over every run.
 // Tables without runs are left out. Means are over COMPLETED runs (FAILED ones could not run and are only
 // counted in failed_run_count); FN, FP and NE are fractions of the completed runs; nDTW and SDTW are means
-// over runs with a reference path. Rows are sorted by agent, then task, then category.
+// over runs with a reference path, subtask_completion over runs whose plan has sub-tasks. Rows are sorted
+// by agent, then task, then category.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_BENCHMARK_REPORT_H_
 #define SITENAV_SERVICES_ORCHESTRATOR_BENCHMARK_REPORT_H_
 

@@ -109,9 +109,13 @@ TEST(BenchmarkReportTest, LandAirEnergyAndDistancesPerMode) {
   air->set_mode(v1::LOCOMOTION_MODE_AIR);
   air->set_distance_m(2);
   a.mutable_result()->mutable_metrics()->set_sim_time_s(20);
+  a.mutable_result()->mutable_metrics()->mutable_trigger_energy()->set_total_energy_j(500);
+  a.mutable_result()->mutable_metrics()->set_braked_time_s(6);
   v1::Episode b = Finished("expert", v1::TASK_KIND_LAND_AIR_POINT_GOAL, "", false, 0, v1::FAILURE_MODE_STEP_BUDGET_EXHAUSTED);
   b.mutable_result()->mutable_metrics()->mutable_energy()->set_total_energy_j(100);
   b.mutable_result()->mutable_metrics()->set_sim_time_s(40);
+  b.mutable_result()->mutable_metrics()->mutable_trigger_energy()->set_total_energy_j(300);
+  b.mutable_result()->mutable_metrics()->set_braked_time_s(2);
 
   const v1::GetBenchmarkReportResponse report = BuildBenchmarkReport({a, b});
   const v1::ReportTable* table = Table(report, "land_air");
@@ -123,6 +127,11 @@ TEST(BenchmarkReportTest, LandAirEnergyAndDistancesPerMode) {
   EXPECT_DOUBLE_EQ(s.land_distance_m(), 4);
   EXPECT_DOUBLE_EQ(s.air_distance_m(), 1);
   EXPECT_DOUBLE_EQ(s.mode_switches(), 1);
+  EXPECT_DOUBLE_EQ(s.trigger_energy_j(), 400);
+  EXPECT_DOUBLE_EQ(s.braked_time_s(), 4);
+  const std::string text = FormatReportTable(*table);
+  EXPECT_NE(text.find("trigger_energy_J  braked_s"), std::string::npos) << text;
+  EXPECT_NE(text.find("200.0     400.0             4.0"), std::string::npos) << text;
   EXPECT_EQ(table->rows(0).dominant_failure_mode(), v1::FAILURE_MODE_STEP_BUDGET_EXHAUSTED);
   EXPECT_EQ(Table(report, "by_category"), nullptr);
   EXPECT_TRUE(report.csv().empty()) << "not asked for";
@@ -133,13 +142,28 @@ TEST(BenchmarkReportTest, InspectionNdtwOverRunsWithAReferencePath) {
   with_ref.mutable_spec()->mutable_reference_path()->add_points()->set_x_m(1);
   with_ref.mutable_result()->mutable_metrics()->set_ndtw(0.8);
   with_ref.mutable_result()->mutable_metrics()->set_sdtw(0.8);
+  with_ref.mutable_result()->mutable_metrics()->set_subtasks_completed(4);
+  with_ref.mutable_result()->mutable_metrics()->set_subtask_count(4);
+  v1::Episode partway =
+      Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", false, 0, v1::FAILURE_MODE_STEP_BUDGET_EXHAUSTED);
+  partway.mutable_result()->mutable_metrics()->set_subtasks_completed(1);
+  partway.mutable_result()->mutable_metrics()->set_subtask_count(2);
+  // No route: no plan, so out of the completion fraction (but in the means of the counts).
   v1::Episode without_ref = Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", false, 0, v1::FAILURE_MODE_NO_ROUTE);
-  const v1::GetBenchmarkReportResponse report = BuildBenchmarkReport({with_ref, without_ref});
+  const v1::GetBenchmarkReportResponse report = BuildBenchmarkReport({with_ref, partway, without_ref}, {.csv = true});
   const v1::ReportTable* table = Table(report, "inspection");
   ASSERT_NE(table, nullptr);
-  EXPECT_DOUBLE_EQ(table->rows(0).metrics().success_rate(), 0.5);
-  EXPECT_DOUBLE_EQ(table->rows(0).metrics().ndtw(), 0.8);
-  EXPECT_DOUBLE_EQ(table->rows(0).metrics().sdtw(), 0.8);
+  const v1::MetricsSummary& s = table->rows(0).metrics();
+  EXPECT_NEAR(s.success_rate(), 1.0 / 3, 1e-12);
+  EXPECT_DOUBLE_EQ(s.ndtw(), 0.8);
+  EXPECT_DOUBLE_EQ(s.sdtw(), 0.8);
+  EXPECT_NEAR(s.subtasks_completed(), 5.0 / 3, 1e-12);
+  EXPECT_DOUBLE_EQ(s.subtask_count(), 2);
+  EXPECT_DOUBLE_EQ(s.subtask_completion(), 0.75);  // (4/4 + 1/2) / 2
+  const std::string text = FormatReportTable(*table);
+  EXPECT_NE(text.find("subtasks_done  subtasks  subtask_fraction"), std::string::npos) << text;
+  EXPECT_NE(text.find("1.67           2.00      0.750"), std::string::npos) << text;
+  EXPECT_NE(report.csv().find(",1.67,2.00,0.750,"), std::string::npos) << report.csv();
 }
 
 }  // namespace

@@ -1,7 +1,8 @@
 // Episode sets and benchmarks of OrchestratorService over gRPC, with real sitenav-bim and sitenav-sim
 // processes and the sample building: import (validation errors naming the field, idempotent re-import,
 // ALREADY_EXISTS for other content), get/export/list/delete, sets surviving a restart; a benchmark of
-// three expert episodes with two agents, two in parallel, watched to the end, and its report.
+// three expert episodes with two agents, two in parallel, watched to the end, and its report; a benchmark
+// over mixed tasks skipping the (agent, episode) pairs the agent does not run.
 #include <algorithm>
 #include <filesystem>
 #include <set>
@@ -76,6 +77,16 @@ class BenchmarkServiceTest : public ::testing::Test {
   }
 
   static std::string SetJson() { return absl::StrReplaceAll(kSet, {{"BUILDING", *building_id_}}); }
+
+  // A benchmark `id` of the imported set "small" without agents yet, top-down maps skipped.
+  static v1::CreateBenchmarkRequest SmallSetBenchmark(const std::string& id, uint32_t parallelism) {
+    v1::CreateBenchmarkRequest request;
+    request.set_benchmark_id(id);
+    request.mutable_spec()->set_episode_set_id("small");
+    request.mutable_spec()->set_parallelism(parallelism);
+    request.mutable_spec()->mutable_run_options()->set_skip_top_down_map(true);
+    return request;
+  }
 
   grpc::Status Import(const std::string& id, const std::string& json, v1::EpisodeSet* out = nullptr) {
     grpc::ClientContext context;
@@ -183,12 +194,8 @@ TEST_F(BenchmarkServiceTest, ImportValidatesIsIdempotentAndSetsSurviveARestart) 
 TEST_F(BenchmarkServiceTest, TwoAgentsTwoInParallelWatchedToTheEndWithAReport) {
   StartService();
   ASSERT_TRUE(Import("small", SetJson()).ok());
-  v1::CreateBenchmarkRequest request;
-  request.set_benchmark_id("b1");
+  v1::CreateBenchmarkRequest request = SmallSetBenchmark("b1", 2);
   v1::BenchmarkSpec* spec = request.mutable_spec();
-  spec->set_episode_set_id("small");
-  spec->set_parallelism(2);
-  spec->mutable_run_options()->set_skip_top_down_map(true);
   for (const char* name : {"expert-a", "expert-b"}) {
     v1::AgentSpec* agent = spec->add_agents();
     agent->set_name(name);
@@ -287,6 +294,61 @@ TEST_F(BenchmarkServiceTest, TwoAgentsTwoInParallelWatchedToTheEndWithAReport) {
   ASSERT_TRUE(stub_->GetBenchmark(&get_context, get, &got).ok());
   EXPECT_EQ(got.benchmark().state(), v1::BENCHMARK_STATE_COMPLETED);
   EXPECT_EQ(got.benchmark().progress().done(), 6u);
+}
+
+TEST_F(BenchmarkServiceTest, MixedTasksSkipThePairsAnAgentDoesNotRun) {
+  StartService();
+  ASSERT_TRUE(Import("small", SetJson()).ok());
+  v1::CreateBenchmarkRequest request = SmallSetBenchmark("mixed", 1);
+  v1::BenchmarkSpec* spec = request.mutable_spec();
+  spec->add_agents()->set_kind(v1::AGENT_KIND_EXPERT);
+  v1::AgentSpec* frontier = spec->add_agents();
+  frontier->set_name("frontier");
+  frontier->set_kind(v1::AGENT_KIND_FRONTIER);
+  {
+    // The frontier agent runs object search only: none is selected by the task filter.
+    v1::CreateBenchmarkRequest no_runs = request;
+    no_runs.mutable_spec()->add_tasks(v1::TASK_KIND_INSPECTION_ROUTE);
+    grpc::ClientContext context;
+    v1::CreateBenchmarkResponse response;
+    const grpc::Status status = stub_->CreateBenchmark(&context, no_runs, &response);
+    ExpectError(status, grpc::StatusCode::INVALID_ARGUMENT, "spec.agents[1]");
+    EXPECT_NE(status.error_message().find("does not run TASK_KIND_INSPECTION_ROUTE"), std::string::npos)
+        << status.error_message();
+  }
+  v1::Benchmark created;
+  {
+    grpc::ClientContext context;
+    v1::CreateBenchmarkResponse response;
+    ASSERT_TRUE(stub_->CreateBenchmark(&context, request, &response).ok());
+    created = response.benchmark();
+  }
+  // Expert: all 3 episodes; frontier: the 2 object_nav ones, not the inspection route.
+  EXPECT_EQ(created.progress().total(), 5u);
+  EXPECT_EQ(created.skipped_run_count(), 1u);
+  ASSERT_EQ(created.skipped_runs_size(), 1);
+  EXPECT_EQ(created.skipped_runs(0).agent_name(), "frontier");
+  EXPECT_EQ(created.skipped_runs(0).task(), v1::TASK_KIND_INSPECTION_ROUTE);
+  EXPECT_EQ(created.skipped_runs(0).count(), 1u);
+  EXPECT_NE(created.skipped_runs(0).reason().find("does not run TASK_KIND_INSPECTION_ROUTE"), std::string::npos)
+      << created.skipped_runs(0).reason();
+  {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(30));
+    v1::CancelBenchmarkRequest cancel;
+    cancel.set_benchmark_id("mixed");
+    v1::CancelBenchmarkResponse response;
+    ASSERT_TRUE(stub_->CancelBenchmark(&context, cancel, &response).ok());
+  }
+  StartService();  // the skipped runs are part of the record
+  grpc::ClientContext context;
+  v1::GetBenchmarkRequest get;
+  get.set_benchmark_id("mixed");
+  v1::GetBenchmarkResponse got;
+  ASSERT_TRUE(stub_->GetBenchmark(&context, get, &got).ok());
+  EXPECT_EQ(got.benchmark().skipped_run_count(), 1u);
+  ASSERT_EQ(got.benchmark().skipped_runs_size(), 1);
+  EXPECT_EQ(got.benchmark().skipped_runs(0).agent_name(), "frontier");
 }
 
 TEST_F(BenchmarkServiceTest, GeneratedSetBenchmarkCancelled) {

@@ -69,27 +69,43 @@ std::string EncodeNpyFloat32(const float* data, uint32_t rows, uint32_t cols) {
   return out;
 }
 
-absl::Status WriteDatasetEpisode(const std::filesystem::path& episode_dir, const RecordedEpisode& episode) {
+absl::Status DatasetEpisodeWriter::Add(const RecordedStep& step) {
+  const size_t i = actions_.size();
+  if (step.action == v1::ACTION_UNSPECIFIED) {
+    return absl::InvalidArgumentError(absl::StrCat("steps[", i, "].action: unset"));
+  }
+  if (i == 0) {
+    SITENAV_RETURN_IF_ERROR(CreateFolder(dir_ / "rgbs"));
+    SITENAV_RETURN_IF_ERROR(CreateFolder(dir_ / "depths"));
+  }
+  SITENAV_ASSIGN_OR_RETURN(const std::string png, RgbPng(step.rgb, i));
+  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir_ / "rgbs" / absl::StrCat("rgb_", i, ".png"), png));
+  SITENAV_ASSIGN_OR_RETURN(const std::string npy, DepthNpy(step.depth, i));
+  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir_ / "depths" / absl::StrCat("depth_", i, ".npy"), npy));
+  actions_.push_back(step.action);
+  return absl::OkStatus();
+}
+
+absl::Status DatasetEpisodeWriter::Finish(const std::string& instruction) {
+  SITENAV_RETURN_IF_ERROR(CreateFolder(dir_ / "rgbs"));
+  SITENAV_RETURN_IF_ERROR(CreateFolder(dir_ / "depths"));
+  const std::string line = absl::StrReplaceAll(instruction, {{"\r\n", " "}, {"\n", " "}, {"\r", " "}}) + "\n";
+  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(dir_ / "instruction.txt", line));
   std::string actions;
+  for (v1::Action action : actions_) absl::StrAppend(&actions, DatasetActionName(action), "\n");
+  // Last: a folder with actions.txt has all its frames.
+  return WriteFileAtomically(dir_ / "actions.txt", actions);
+}
+
+absl::Status WriteDatasetEpisode(const std::filesystem::path& episode_dir, const RecordedEpisode& episode) {
   for (size_t i = 0; i < episode.steps.size(); ++i) {
     if (episode.steps[i].action == v1::ACTION_UNSPECIFIED) {
       return absl::InvalidArgumentError(absl::StrCat("steps[", i, "].action: unset"));
     }
-    absl::StrAppend(&actions, DatasetActionName(episode.steps[i].action), "\n");
   }
-  SITENAV_RETURN_IF_ERROR(CreateFolder(episode_dir / "rgbs"));
-  SITENAV_RETURN_IF_ERROR(CreateFolder(episode_dir / "depths"));
-  const std::string instruction =
-      absl::StrReplaceAll(episode.instruction, {{"\r\n", " "}, {"\n", " "}, {"\r", " "}}) + "\n";
-  SITENAV_RETURN_IF_ERROR(WriteFileAtomically(episode_dir / "instruction.txt", instruction));
-  for (size_t i = 0; i < episode.steps.size(); ++i) {
-    SITENAV_ASSIGN_OR_RETURN(const std::string png, RgbPng(episode.steps[i].rgb, i));
-    SITENAV_RETURN_IF_ERROR(WriteFileAtomically(episode_dir / "rgbs" / absl::StrCat("rgb_", i, ".png"), png));
-    SITENAV_ASSIGN_OR_RETURN(const std::string npy, DepthNpy(episode.steps[i].depth, i));
-    SITENAV_RETURN_IF_ERROR(WriteFileAtomically(episode_dir / "depths" / absl::StrCat("depth_", i, ".npy"), npy));
-  }
-  // Last: a folder with actions.txt has all its frames.
-  return WriteFileAtomically(episode_dir / "actions.txt", actions);
+  DatasetEpisodeWriter writer(episode_dir);
+  for (const RecordedStep& step : episode.steps) SITENAV_RETURN_IF_ERROR(writer.Add(step));
+  return writer.Finish(episode.instruction);
 }
 
 }  // namespace sitenav::orchestrator

@@ -11,7 +11,8 @@
 //   SITENAV_RETURN_IF_ERROR(WriteDatasetEpisode(root / "ep-1", episode));
 //
 // Files are written atomically one by one (common/file.h); a failed write leaves earlier files in place.
-// Thread-compatible: no shared state.
+// An episode can also be written as it runs, frame by frame (DatasetEpisodeWriter); actions.txt comes
+// last, so a folder with actions.txt has all its frames. Thread-compatible: no shared state.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_DATASET_EXPORT_H_
 #define SITENAV_SERVICES_ORCHESTRATOR_DATASET_EXPORT_H_
 
@@ -44,6 +45,26 @@ struct RecordedEpisode {
 // Writes `episode` under `episode_dir` (created with its parents). INVALID_ARGUMENT naming the step
 // when a frame cannot be decoded or an action is unset; INTERNAL when a file cannot be written.
 absl::Status WriteDatasetEpisode(const std::filesystem::path& episode_dir, const RecordedEpisode& episode);
+
+// One episode written step by step while it runs:
+//
+//   DatasetEpisodeWriter writer(dir);
+//   SITENAV_RETURN_IF_ERROR(writer.Add({rgb, depth, v1::ACTION_MOVE_FORWARD}));   // rgbs/rgb_0.png ...
+//   SITENAV_RETURN_IF_ERROR(writer.Finish("go to the fire extinguisher"));        // instruction, actions
+class DatasetEpisodeWriter {
+ public:
+  explicit DatasetEpisodeWriter(std::filesystem::path episode_dir) : dir_(std::move(episode_dir)) {}
+
+  // Writes frame i (i = the steps added so far) and keeps its action; errors as WriteDatasetEpisode's.
+  absl::Status Add(const RecordedStep& step);
+  // Writes instruction.txt and actions.txt.
+  absl::Status Finish(const std::string& instruction);
+  size_t size() const { return actions_.size(); }
+
+ private:
+  const std::filesystem::path dir_;
+  std::vector<v1::Action> actions_;
+};
 
 // The seed 004 name of `action`: MOVE_FORWARD -> "Move forward", TAKE_OFF -> "Take off".
 std::string DatasetActionName(v1::Action action);

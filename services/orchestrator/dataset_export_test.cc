@@ -116,6 +116,22 @@ TEST_F(DatasetExportTest, WritesSeed004Layout) {
   }
 }
 
+TEST_F(DatasetExportTest, WriterAddsFramesAsTheyComeAndActionsLast) {
+  DatasetEpisodeWriter writer(dir_ / "live");
+  ASSERT_TRUE(writer.Add(Step(0, v1::ACTION_MOVE_FORWARD, v1::IMAGE_ENCODING_DEPTH_F32_M)).ok());
+  EXPECT_TRUE(fs::exists(dir_ / "live" / "rgbs" / "rgb_0.png")) << "written at once";
+  EXPECT_FALSE(fs::exists(dir_ / "live" / "actions.txt")) << "not before Finish";
+  const absl::Status bad = writer.Add(Step(1, v1::ACTION_UNSPECIFIED, v1::IMAGE_ENCODING_DEPTH_F32_M));
+  EXPECT_NE(bad.message().find("steps[1].action"), std::string::npos) << bad;
+  ASSERT_TRUE(writer.Add(Step(1, v1::ACTION_STOP, v1::IMAGE_ENCODING_DEPTH_U16_MM)).ok());
+  EXPECT_EQ(writer.size(), 2u);
+  ASSERT_TRUE(writer.Finish("go").ok());
+  EXPECT_EQ(*ReadFile(dir_ / "live" / "actions.txt"), "Move forward\nStop\n");
+  EXPECT_EQ(*ReadFile(dir_ / "live" / "instruction.txt"), "go\n");
+  EXPECT_TRUE(fs::exists(dir_ / "live" / "depths" / "depth_1.npy"));
+  EXPECT_FALSE(fs::exists(dir_ / "live" / "rgbs" / "rgb_2.png"));
+}
+
 TEST_F(DatasetExportTest, RefusesUnsetActionAndBadFrames) {
   RecordedEpisode episode;
   episode.steps.push_back(Step(0, v1::ACTION_UNSPECIFIED, v1::IMAGE_ENCODING_DEPTH_F32_M));

@@ -30,8 +30,24 @@ constexpr double kCurtainClearanceM = 2.0;
 constexpr double kCurtainStretchM = 1.0;
 // The ground path with the curtain placed passes this close to its centre.
 constexpr double kCurtainOnPathM = 0.05;
-// Instances farther than this from the navmesh give no ObjectNav goal.
+// Instances without a space code: their centre snapped to the navmesh within this is their goal.
 constexpr double kGoalSnapM = 1.5;
+// View points of an ObjectNav goal (habitat-lab's ObjectGoal.view_points): navigable points of the
+// instance's own space within the success distance of its bounds, so that the distance to the goal is
+// measured to where the object is seen from and never to a point behind a wall. With SiteNav's success
+// distance (1 m, to the nearest view point) they are the inner ring round the object, where the robot
+// stands beside it: points within half the success distance of the bounds (or within kViewRingM of the
+// nearest navigable point when none is that near), at least kViewSpacingM apart.
+constexpr double kViewInnerFraction = 0.5;
+constexpr double kViewRingM = 0.25;
+constexpr double kViewSpacingM = 0.6;
+// Navigable points sampled per space to choose view points from, in batches (the simulator's rejection
+// sampler gives up on a large count in a small space).
+constexpr int kViewSampleBatches = 8;
+constexpr uint32_t kViewSamplesPerBatch = 500;
+// A view point lies at most this far below the instance's bottom (objects on tables, shelves) and not
+// above its top: the instance's storey.
+constexpr double kViewBelowM = 1.5;
 
 std::string ProfileFor(const v1::TaskQuota& quota) {
   return quota.robot_profile().empty() ? DefaultRobotProfile(quota.task()) : quota.robot_profile();
@@ -162,6 +178,8 @@ class Generator {
     v1::CreateSimSessionResponse response;
     const grpc::Status status = services_.sim->CreateSimSession(&context, request, &response);
     if (!status.ok()) return CallFailed("sim", "CreateSimSession", status);
+    const double success_m = response.session().profile().default_success_distance_m();
+    view_radius_m_[id] = success_m > 0 ? success_m : 1.0;
     return absl::OkStatus();
   }
 
@@ -307,6 +325,57 @@ class Generator {
     return ok;
   }
 
+  // The view points of `instance` (see kViewInnerFraction), or its centre snapped to the navmesh when it has
+  // no space code; empty when no navigable point of its space is near enough.
+  absl::StatusOr<std::vector<v1::Point3>> ViewPoints(const std::string& session, const v1::ObjectInstance& instance) {
+    if (instance.space_code().empty()) {
+      grpc::ClientContext context;
+      SetDeadline(context, services_.call_timeout);
+      v1::SnapToNavmeshRequest snap;
+      snap.set_session_id(session);
+      *snap.add_points() = instance.position();
+      snap.set_max_distance_m(kGoalSnapM);
+      v1::SnapToNavmeshResponse snapped;
+      const grpc::Status s = services_.sim->SnapToNavmesh(&context, snap, &snapped);
+      if (!s.ok()) return CallFailed("sim", "SnapToNavmesh", s);
+      if (snapped.points_size() == 1 && snapped.points(0).found()) return std::vector<v1::Point3>{snapped.points(0).point()};
+      return std::vector<v1::Point3>{};
+    }
+    const std::string key = absl::StrCat(session, "/", instance.space_code());
+    auto cached = space_points_.find(key);
+    if (cached == space_points_.end()) {
+      std::vector<v1::Point3> points;
+      for (int batch = 0; batch < kViewSampleBatches; ++batch) {
+        SITENAV_ASSIGN_OR_RETURN(const std::vector<v1::Point3> more, Sample(session, kViewSamplesPerBatch, {instance.space_code()}));
+        points.insert(points.end(), more.begin(), more.end());
+      }
+      cached = space_points_.emplace(key, std::move(points)).first;
+    }
+    const double radius_m = view_radius_m_[session];
+    const Eigen::Vector3d lo = FromProto(instance.bounds().min()), hi = FromProto(instance.bounds().max());
+    std::vector<std::pair<double, v1::Point3>> candidates;  // gap to the box in XY, point
+    for (const v1::Point3& p : cached->second) {
+      if (p.z_m() < lo.z() - kViewBelowM || p.z_m() > hi.z()) continue;
+      const Eigen::Vector2d q(p.x_m(), p.y_m());
+      const double gap = (q - q.cwiseMax(lo.head<2>()).cwiseMin(hi.head<2>())).norm();
+      if (gap <= radius_m) candidates.emplace_back(gap, p);
+    }
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<v1::Point3> out;
+    if (candidates.empty()) return out;
+    // The inner ring (where the robot stands beside the object), spaced kViewSpacingM apart.
+    const double inner_m = std::min(radius_m, std::max(kViewInnerFraction * radius_m, candidates.front().first + kViewRingM));
+    for (const auto& [gap, p] : candidates) {
+      if (gap > inner_m) break;
+      const bool covered = std::any_of(out.begin(), out.end(), [&](const v1::Point3& q) {
+        return std::hypot(q.x_m() - p.x_m(), q.y_m() - p.y_m()) < kViewSpacingM;
+      });
+      if (!covered) out.push_back(p);
+    }
+    return out;
+  }
+
   absl::StatusOr<const std::vector<std::pair<std::string, std::vector<v1::Point3>>>*> Categories(const std::string& session) {
     if (categories_.count(session) > 0) return &categories_[session];
     grpc::ClientContext context;
@@ -317,27 +386,16 @@ class Generator {
     v1::ListObjectInstancesResponse response;
     const grpc::Status status = services_.sim->ListObjectInstances(&context, request, &response);
     if (!status.ok()) return CallFailed("sim", "ListObjectInstances", status);
-    std::map<std::string, std::vector<v1::Point3>> centres;
+    std::map<std::string, std::vector<v1::Point3>> view_points;
     for (const v1::ObjectInstance& o : response.instances()) {
       // Structural elements (doors, columns) are no search targets unless asked for by name.
       if (config_.object_categories().empty() && (o.has_element() || o.soft())) continue;
-      centres[o.category()].push_back(o.position());
+      SITENAV_ASSIGN_OR_RETURN(std::vector<v1::Point3> points, ViewPoints(session, o));
+      std::vector<v1::Point3>& goals = view_points[o.category()];
+      goals.insert(goals.end(), points.begin(), points.end());
     }
     std::vector<std::pair<std::string, std::vector<v1::Point3>>>& out = categories_[session];
-    for (auto& [category, points] : centres) {
-      grpc::ClientContext snap_context;
-      SetDeadline(snap_context, services_.call_timeout);
-      v1::SnapToNavmeshRequest snap;
-      snap.set_session_id(session);
-      for (const v1::Point3& p : points) *snap.add_points() = p;
-      snap.set_max_distance_m(kGoalSnapM);
-      v1::SnapToNavmeshResponse snapped;
-      const grpc::Status s = services_.sim->SnapToNavmesh(&snap_context, snap, &snapped);
-      if (!s.ok()) return CallFailed("sim", "SnapToNavmesh", s);
-      std::vector<v1::Point3> goals;
-      for (const v1::SnappedPoint& p : snapped.points()) {
-        if (p.found()) goals.push_back(p.point());
-      }
+    for (auto& [category, goals] : view_points) {
       if (!goals.empty()) out.emplace_back(category, std::move(goals));
     }
     if (out.empty()) {
@@ -423,6 +481,10 @@ class Generator {
   std::set<std::string> sessions_;
   std::map<std::string, std::vector<std::pair<std::string, std::vector<v1::Point3>>>> categories_;
   std::optional<std::vector<std::string>> space_codes_;
+  // Navigable points sampled per "<session>/<space code>", for view points.
+  std::map<std::string, std::vector<v1::Point3>> space_points_;
+  // View points lie within this of their instance: the session's profile's success distance, per session.
+  std::map<std::string, double> view_radius_m_;
 };
 
 }  // namespace

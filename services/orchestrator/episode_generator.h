@@ -11,8 +11,12 @@
 //   curtain is placed across the shortest path halfway along a straight stretch at least 2 m from both
 //   ends, so that the straight ground path is blocked by something the robot can push through;
 // - object navigation (and the interactive variant): categories round-robin (the configured ones or every
-//   category of the world's non-structural objects); goals are the navigable points next to the
-//   category's instances, info.geodesic_distance the distance to the nearest, within [min, max];
+//   category of the world's non-structural objects); goals are the view points of the category's
+//   instances (habitat-lab's ObjectGoal.view_points): navigable points of the instance's own space
+//   beside it, within half the profile's success distance of its bounds (or the nearest ring there), at
+//   least 0.6 m apart, so the distance to goal never runs to a point behind a wall; an instance without
+//   a space code gets its centre snapped to the navmesh. info.geodesic_distance is the distance to the
+//   nearest view point, within [min, max];
 // - inspection route: two different random spaces (rooms and hallways), the instruction "inspect <target>
 //   starting from <start>", start and goal sampled in those spaces, reachable within [min, max].
 // Samples that break a constraint are rejected and counted; a quota that cannot be filled in its

@@ -3,7 +3,9 @@
 // the same seed gives the same set, and the set survives a round trip through the JSON file.
 #include "services/orchestrator/episode_generator.h"
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "Eigen/Core"
 #include "absl/strings/match.h"
@@ -67,6 +69,18 @@ class EpisodeGeneratorTest : public ::testing::Test {
     return config;
   }
 
+  // The geodesic distance from `from` to the nearest of the episode's goals.
+  static grpc::Status DistanceToGoals(v1::SimService::Stub& sim, const std::string& session, const v1::Point3& from,
+                                      const v1::EpisodeSpec& e, v1::GetGeodesicDistanceResponse* response) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(20));
+    v1::GetGeodesicDistanceRequest request;
+    request.set_session_id(session);
+    *request.mutable_start() = from;
+    for (const v1::EpisodeGoal& g : e.goals()) *request.add_goals() = g.position();
+    return sim.GetGeodesicDistance(&context, request, response);
+  }
+
   // Geodesic distance and shortest path in a fresh session with the episode's own placements.
   static void Recheck(const v1::EpisodeSpec& e, int index) {
     SCOPED_TRACE(e.episode_id());
@@ -86,14 +100,8 @@ class EpisodeGeneratorTest : public ::testing::Test {
       const grpc::Status status = sim->CreateSimSession(&context, request, &response);
       ASSERT_TRUE(status.ok()) << status.error_message();
     }
-    grpc::ClientContext context;
-    SetDeadline(context, absl::Seconds(20));
-    v1::GetGeodesicDistanceRequest request;
-    request.set_session_id(session);
-    *request.mutable_start() = e.start_position();
-    for (const v1::EpisodeGoal& g : e.goals()) *request.add_goals() = g.position();
     v1::GetGeodesicDistanceResponse response;
-    ASSERT_TRUE(sim->GetGeodesicDistance(&context, request, &response).ok());
+    ASSERT_TRUE(DistanceToGoals(*sim, session, e.start_position(), e, &response).ok());
     ASSERT_TRUE(response.reachable());
     // The soft curtain does not lengthen the ground path: the robot pushes through it.
     EXPECT_NEAR(response.distance_m(), e.info().geodesic_distance_m(), 0.05);
@@ -218,6 +226,94 @@ TEST_F(EpisodeGeneratorTest, EveryEpisodeMeetsItsConstraintsAndTheSetIsDetermini
     round_trip.ReportDifferencesToString(&changed);
     EXPECT_TRUE(round_trip.Compare(set.episodes(i), back->episodes(i))) << set.episodes(i).episode_id() << ": " << changed;
   }
+}
+
+// ObjectNav goals are view points (habitat-lab's ObjectGoal.view_points) in the instance's own space:
+// a robot standing next to an instance, in its room, is within the success distance of the nearest goal.
+// With one navmesh point snapped per instance, objects against a wall (the sample building's sinks) had
+// their goal on the far side of the wall, so stopping beside them failed (STOPPED_OUTSIDE_GOAL).
+TEST_F(EpisodeGeneratorTest, ObjectNavGoalsAreViewPointsBesideTheObjectInItsSpace) {
+  v1::EpisodeSetGeneratorConfig config;
+  config.set_building_id(*building_id_);
+  config.set_seed(3);
+  config.mutable_clutter()->set_enabled(true);
+  config.mutable_clutter()->set_layout_seed(5);
+  v1::TaskQuota* quota = config.add_quotas();
+  quota->set_task(v1::TASK_KIND_OBJECT_NAV);
+  quota->set_count(12);
+  auto generated = GenerateEpisodeSet(Services(), "gen-views", config);
+  ASSERT_TRUE(generated.ok()) << generated.status();
+
+  auto sim = v1::SimService::NewStub(Channel(*sim_));
+  const std::string session = "views";
+  double success_m = 0;
+  {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(120));
+    v1::CreateSimSessionRequest request;
+    request.set_session_id(session);
+    request.mutable_world()->set_building_id(*building_id_);
+    request.set_robot_profile_name(generated->set.episodes(0).robot_profile());
+    request.set_seed(config.seed());
+    *request.mutable_clutter() = config.clutter();
+    v1::CreateSimSessionResponse response;
+    const grpc::Status status = sim->CreateSimSession(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    success_m = response.session().profile().default_success_distance_m();
+  }
+  ASSERT_GT(success_m, 0);
+  std::set<std::string> seen;
+  int beside = 0;
+  for (const v1::EpisodeSpec& e : generated->set.episodes()) {
+    if (!seen.insert(e.object_category()).second) continue;
+    SCOPED_TRACE(e.object_category());
+    grpc::ClientContext list_context;
+    SetDeadline(list_context, absl::Seconds(20));
+    v1::ListObjectInstancesRequest list;
+    list.set_session_id(session);
+    list.add_categories(e.object_category());
+    v1::ListObjectInstancesResponse instances;
+    ASSERT_TRUE(sim->ListObjectInstances(&list_context, list, &instances).ok());
+    auto gap = [](const v1::ObjectInstance& o, const v1::Point3& p) {
+      const Eigen::Vector2d q(p.x_m(), p.y_m());
+      return (q - q.cwiseMax(FromProto(o.bounds().min()).head<2>()).cwiseMin(FromProto(o.bounds().max()).head<2>())).norm();
+    };
+    // Every goal is a view point: within the success distance of an instance of the category.
+    for (const v1::EpisodeGoal& g : e.goals()) {
+      double nearest = 1e9;
+      for (const v1::ObjectInstance& o : instances.instances()) nearest = std::min(nearest, gap(o, g.position()));
+      EXPECT_LE(nearest, success_m + 1e-6);
+    }
+    for (const v1::ObjectInstance& o : instances.instances()) {
+      if (o.space_code().empty()) continue;
+      // The navigable point of the instance's space nearest it, if the robot can stand beside it.
+      grpc::ClientContext sample_context;
+      SetDeadline(sample_context, absl::Seconds(20));
+      v1::SampleNavigablePointsRequest sample;
+      sample.set_session_id(session);
+      sample.set_count(400);
+      sample.set_seed(11);
+      sample.add_space_codes(o.space_code());
+      v1::SampleNavigablePointsResponse points;
+      if (!sim->SampleNavigablePoints(&sample_context, sample, &points).ok()) continue;
+      const v1::Point3* stand = nullptr;
+      for (const v1::SnappedPoint& p : points.points()) {
+        if (!p.found() || p.point().z_m() > o.bounds().max().z_m() || p.point().z_m() < o.bounds().min().z_m() - 1.5) continue;
+        if (gap(o, p.point()) <= 0.5 && (stand == nullptr || gap(o, p.point()) < gap(o, *stand))) stand = &p.point();
+      }
+      if (stand == nullptr) continue;
+      v1::GetGeodesicDistanceResponse response;
+      ASSERT_TRUE(DistanceToGoals(*sim, session, *stand, e, &response).ok());
+      EXPECT_TRUE(response.reachable() && response.distance_m() < success_m)
+          << "beside instance " << o.instance_id() << " in " << o.space_code() << " the nearest goal is "
+          << response.distance_m() << " m away (" << std::count_if(e.goals().begin(), e.goals().end(), [&](const v1::EpisodeGoal& g) {
+               return gap(o, g.position()) <= success_m; }) << " of " << e.goals_size() << " goals beside it; standing at "
+          << stand->x_m() << ", " << stand->y_m() << ", " << stand->z_m() << " gap " << gap(o, *stand) << ")";
+      ++beside;
+    }
+  }
+  EXPECT_GE(seen.size(), 3u);
+  EXPECT_GE(beside, 3) << "instances a robot can stand beside";
 }
 
 TEST_F(EpisodeGeneratorTest, ImpossibleBoundsFailNamingTheQuota) {

@@ -7,9 +7,11 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/client.h"
 #include "common/status.h"
 #include "grpcpp/client_context.h"
+#include "services/orchestrator/dataset_export.h"
 #include "services/orchestrator/episode_metrics.h"
 #include "services/orchestrator/episode_set.h"
 #include "services/orchestrator/policy.h"
@@ -24,16 +26,41 @@ struct Places {
 
 }  // namespace
 
+void AddTriggerAccount(const v1::TriggerSession& session, v1::EpisodeMetrics* metrics) {
+  *metrics->mutable_trigger_energy() = session.energy();
+  metrics->clear_trigger_states();
+  double braked_s = 0;
+  for (const v1::StateDuration& d : session.state_durations()) {
+    *metrics->add_trigger_states() = d;
+    if (d.state() == v1::TRIGGER_STATE_BRAKING || d.state() == v1::TRIGGER_STATE_AWAITING_VERDICT ||
+        d.state() == v1::TRIGGER_STATE_REPLANNING) {
+      braked_s += d.duration_s();
+    }
+  }
+  metrics->set_braked_time_s(braked_s);
+}
+
 class EpisodeRunner::Impl {
  public:
   Impl(Downstream services, std::string episode_id, v1::EpisodeSpec spec, v1::AgentSpec agent,
        v1::RunOptions options, EventSink sink, const std::atomic<bool>* cancelled)
       : episode_(std::move(services), std::move(episode_id), std::move(spec), std::move(agent), std::move(options),
-                 std::move(sink), cancelled, &result_) {}
+                 [this, sink = std::move(sink)](v1::EpisodeEvent event) {
+                   Record(event);
+                   if (sink) sink(std::move(event));
+                 },
+                 cancelled, &result_) {}
+
+  void SetRecordingFolder(std::filesystem::path folder) { recording_folder_ = std::move(folder); }
+  uint64_t recorded_frames() const { return recording_ ? recording_->size() : 0; }
 
   v1::EpisodeState Run(v1::EpisodeResult* result) {
     start_ = absl::Now();
-    const absl::Status status = RunStages();
+    absl::Status status = RunStages();
+    if (status.ok() && !recording_status_.ok()) status = recording_status_;
+    if (policy_ && spec().task() == v1::TASK_KIND_LAND_AIR_POINT_GOAL) RecordTriggerAccount();
+    policy_.reset();  // closes the policy's own sessions
+    FinishRecording();
     v1::EpisodeState state = v1::EPISODE_STATE_COMPLETED;
     if (episode_.failed()) {
       state = v1::EPISODE_STATE_FAILED;
@@ -58,8 +85,12 @@ class EpisodeRunner::Impl {
     if (spec().building_id().empty() && spec().scene_id().empty()) {
       return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE, "spec: building_id or scene_id is required");
     }
-    auto policy = MakePolicy(episode_.agent(), spec().task());
-    if (!policy.ok()) return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE, std::string(policy.status().message()));
+    auto made = MakePolicy(episode_.agent(), spec().task());
+    if (!made.ok()) {
+      return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE, std::string(made.status().message()));
+    }
+    // Kept past the loop: the land-air trigger session it owns is read after the episode.
+    policy_ = *std::move(made);
     Places places;
     if (spec().task() == v1::TASK_KIND_INSPECTION_ROUTE) {
       SITENAV_RETURN_IF_ERROR(ResolvePlaces(&places));
@@ -68,22 +99,115 @@ class EpisodeRunner::Impl {
     SITENAV_RETURN_IF_ERROR(OpenSession());
     SITENAV_RETURN_IF_ERROR(PlaceRobot(places));
     SITENAV_RETURN_IF_ERROR(ChooseGoals(places));
-    SITENAV_RETURN_IF_ERROR((*policy)->Start(episode_));
+    if (episode_.options().record_dataset() && !recording_folder_.empty()) SITENAV_RETURN_IF_ERROR(StartRecording());
+    SITENAV_RETURN_IF_ERROR(policy_->Start(episode_));
     if (episode_.no_route()) return absl::OkStatus();
     while (episode_.steps_done() < episode_.max_steps() && !episode_.stop_called()) {
       if (episode_.cancelled()) return absl::OkStatus();
+      SITENAV_RETURN_IF_ERROR(recording_status_);
       if (episode_.out_of_time()) {
         return episode_.Failed(v1::EPISODE_ERROR_REASON_TIMEOUT,
                                absl::StrCat("options.timeout_s: the episode ran out of wall time after ",
                                             episode_.steps_done(), " steps"));
       }
-      SITENAV_ASSIGN_OR_RETURN(std::vector<v1::Action> actions, (*policy)->Next(episode_));
+      SITENAV_ASSIGN_OR_RETURN(std::vector<v1::Action> actions, policy_->Next(episode_));
       // Never past the budget: a policy's action sequence is cut at the last step it allows.
       const uint32_t left = episode_.max_steps() - episode_.steps_done();
       if (actions.size() > left) actions.resize(left);
-      if (!actions.empty()) SITENAV_RETURN_IF_ERROR(episode_.Step(actions).status());
+      if (recording_) {
+        // One action per step, so that each recorded action has the frame it was taken from.
+        for (size_t i = 0; i < actions.size() && !episode_.stop_called() && recording_status_.ok(); ++i) {
+          SITENAV_RETURN_IF_ERROR(episode_.Step({actions[i]}).status());
+        }
+      } else if (!actions.empty()) {
+        SITENAV_RETURN_IF_ERROR(episode_.Step(actions).status());
+      }
     }
     return absl::OkStatus();
+  }
+
+  // Recording: the camera, and the frame of the start pose.
+  absl::Status StartRecording() {
+    for (const v1::CameraSpec& camera : episode_.profile().cameras()) {
+      const auto& has = camera.modalities();
+      if (std::find(has.begin(), has.end(), v1::MODALITY_RGB) != has.end() &&
+          std::find(has.begin(), has.end(), v1::MODALITY_DEPTH) != has.end()) {
+        recording_camera_ = camera.name();
+        break;
+      }
+    }
+    if (recording_camera_.empty()) {
+      return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                             absl::StrCat("options.record_dataset: robot profile ", episode_.profile().name(),
+                                          " has no camera with RGB and depth"));
+    }
+    recording_ = std::make_unique<DatasetEpisodeWriter>(recording_folder_);
+    return RenderRecordingFrame();
+  }
+
+  // The frame of the robot's current pose, for the next action.
+  absl::Status RenderRecordingFrame() {
+    v1::RenderRequest request;
+    request.set_session_id(episode_.episode_id());
+    v1::ObservationSpec* observe = request.mutable_observation();
+    observe->add_camera_names(recording_camera_);
+    observe->add_modalities(v1::MODALITY_RGB);
+    observe->add_modalities(v1::MODALITY_DEPTH);
+    observe->set_rgb_encoding(v1::IMAGE_ENCODING_PNG);
+    observe->set_depth_encoding(v1::IMAGE_ENCODING_DEPTH_F32_M);
+    grpc::ClientContext context;
+    episode_.Prepare(context, services().call_timeout);
+    v1::RenderResponse response;
+    const grpc::Status status = services().sim->Render(&context, request, &response);
+    if (!status.ok()) return episode_.CallFailed("sim", "Render", status);
+    for (v1::CameraFrame& frame : *response.mutable_observation()->mutable_frames()) {
+      if (frame.camera_name() != recording_camera_) continue;
+      frame_.rgb = std::move(*frame.mutable_rgb());
+      frame_.depth = std::move(*frame.mutable_depth());
+      return absl::OkStatus();
+    }
+    return episode_.Failed(v1::EPISODE_ERROR_REASON_INTERNAL,
+                           absl::StrCat("options.record_dataset: sim Render returned no frame of ", recording_camera_));
+  }
+
+  // Every step event: its actions with the frame they were taken from, then the next frame.
+  void Record(const v1::EpisodeEvent& event) {
+    if (!recording_ || !event.has_step() || !recording_status_.ok()) return;
+    for (int a = 0; a < event.step().actions_size(); ++a) {
+      frame_.action = event.step().actions(a);
+      if (absl::Status s = recording_->Add(frame_); !s.ok()) {
+        recording_status_ = episode_.Failed(v1::EPISODE_ERROR_REASON_INTERNAL,
+                                            absl::StrCat("options.record_dataset: ", s.message()));
+        return;
+      }
+    }
+    if (!episode_.stop_called()) recording_status_ = RenderRecordingFrame();
+  }
+
+  void FinishRecording() {
+    if (!recording_ || recording_->size() == 0) return;
+    std::string instruction = spec().instruction();
+    if (instruction.empty() && !spec().object_category().empty()) instruction = "find the " + spec().object_category();
+    if (instruction.empty() && !episode_.goals().empty()) {
+      const v1::Point3& g = episode_.goals().front();
+      instruction = absl::StrFormat("go to the point (%.2f, %.2f, %.2f)", g.x_m(), g.y_m(), g.z_m());
+    }
+    if (absl::Status s = recording_->Finish(instruction); !s.ok() && !episode_.failed()) {
+      (void)episode_.Failed(v1::EPISODE_ERROR_REASON_INTERNAL, absl::StrCat("options.record_dataset: ", s.message()));
+    }
+  }
+
+  // Land-air: the trigger's energy account (its clock includes the braked time) and time per state.
+  void RecordTriggerAccount() {
+    if (!services().trigger) return;
+    grpc::ClientContext context;
+    SetDeadline(context, services().call_timeout);
+    v1::GetTriggerSessionRequest request;
+    request.set_session_id(episode_.episode_id());
+    v1::GetTriggerSessionResponse response;
+    // Best effort: a missing session (the policy never opened one) or an outage leaves the fields unset.
+    if (!services().trigger->GetTriggerSession(&context, request, &response).ok()) return;
+    AddTriggerAccount(response.session(), result_.mutable_metrics());
   }
 
   // Inspection: start and target codes (from the spec or the planner's parse of the instruction), and
@@ -157,7 +281,8 @@ class EpisodeRunner::Impl {
       request.mutable_world()->set_world_id(spec().scene_id());
     }
     const std::string profile_name = spec().robot_profile().empty() ? DefaultRobotProfile(spec().task()) : spec().robot_profile();
-    if (episode_.agent().kind() == v1::AGENT_KIND_VLM) {
+    const bool recording = episode_.options().record_dataset() && !recording_folder_.empty();
+    if (episode_.agent().kind() == v1::AGENT_KIND_VLM || recording) {
       SITENAV_ASSIGN_OR_RETURN(*request.mutable_robot_profile(), ProfileWithDepth(profile_name));
     } else {
       request.set_robot_profile_name(profile_name);
@@ -179,7 +304,8 @@ class EpisodeRunner::Impl {
   }
 
   // The VLM agent's structured context (what the baseline backend reads) needs depth and semantics from
-  // the navigation cameras; the seeds' quadruped front camera is RGB only, so they are added to it.
+  // the navigation cameras, and a recording needs depth; the seeds' quadruped front camera is RGB only, so
+  // they are added to it.
   absl::StatusOr<v1::RobotProfile> ProfileWithDepth(const std::string& name) {
     grpc::ClientContext context;
     episode_.Prepare(context, services().call_timeout);
@@ -330,6 +456,12 @@ class EpisodeRunner::Impl {
   EpisodeContext episode_;
   absl::Time start_;
   bool session_open_ = false;
+  std::unique_ptr<Policy> policy_;
+  std::filesystem::path recording_folder_;
+  std::unique_ptr<DatasetEpisodeWriter> recording_;  // set when recording
+  std::string recording_camera_;
+  RecordedStep frame_;  // the frame of the current pose (its action set when it is recorded)
+  absl::Status recording_status_;
 };
 
 EpisodeRunner::EpisodeRunner(Downstream services, std::string episode_id, v1::EpisodeSpec spec, v1::AgentSpec agent,
@@ -338,6 +470,10 @@ EpisodeRunner::EpisodeRunner(Downstream services, std::string episode_id, v1::Ep
                                    std::move(options), std::move(sink), cancelled)) {}
 
 EpisodeRunner::~EpisodeRunner() = default;
+
+void EpisodeRunner::SetRecordingFolder(std::filesystem::path folder) { impl_->SetRecordingFolder(std::move(folder)); }
+
+uint64_t EpisodeRunner::recorded_frames() const { return impl_->recorded_frames(); }
 
 v1::EpisodeResult EpisodeRunner::Run() {
   v1::EpisodeResult result;

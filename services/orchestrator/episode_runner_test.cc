@@ -1,7 +1,8 @@
 // Episodes against the real sitenav-bim and sitenav-sim binaries on loopback with the sample building:
 // the expert quadruped's inspection route from H105 to H205 climbs a staircase and succeeds; a point goal
 // with the ObjectNav agent; a bad place code is an invalid episode; a simulator killed mid-way ends the
-// episode FAILED with the service named, and the same episode succeeds once it is back.
+// episode FAILED with the service named, and the same episode succeeds once it is back; the trigger's
+// account into a land-air episode's metrics.
 #include "services/orchestrator/episode_runner.h"
 
 #include <csignal>
@@ -144,6 +145,34 @@ TEST_F(EpisodeRunnerTest, CancelStopsAtTheNextStep) {
   runner.Run();
   EXPECT_EQ(runner.outcome(), v1::EPISODE_STATE_CANCELLED);
   EXPECT_EQ(steps, 5);
+}
+
+TEST(AddTriggerAccountTest, EnergyAndBrakedTimeBesideTheSimulators) {
+  v1::TriggerSession session;
+  session.mutable_energy()->set_total_energy_j(812.5);
+  session.mutable_energy()->set_mode_switches(2);
+  v1::ModeUsage* land = session.mutable_energy()->add_modes();
+  land->set_mode(v1::LOCOMOTION_MODE_LAND);
+  land->set_time_s(9.5);
+  for (auto [state, seconds] : {std::pair{v1::TRIGGER_STATE_DRIVING, 7.0}, std::pair{v1::TRIGGER_STATE_BRAKING, 0.5},
+                                std::pair{v1::TRIGGER_STATE_AWAITING_VERDICT, 1.5},
+                                std::pair{v1::TRIGGER_STATE_REPLANNING, 0.25}}) {
+    v1::StateDuration* d = session.add_state_durations();
+    d->set_state(state);
+    d->set_duration_s(seconds);
+    d->set_entries(1);
+  }
+  v1::EpisodeMetrics metrics;
+  metrics.mutable_energy()->set_total_energy_j(700);  // the simulator's, left alone
+  AddTriggerAccount(session, &metrics);
+  AddTriggerAccount(session, &metrics);  // idempotent
+  EXPECT_DOUBLE_EQ(metrics.energy().total_energy_j(), 700);
+  EXPECT_DOUBLE_EQ(metrics.trigger_energy().total_energy_j(), 812.5);
+  EXPECT_EQ(metrics.trigger_energy().mode_switches(), 2u);
+  ASSERT_EQ(metrics.trigger_energy().modes_size(), 1);
+  EXPECT_DOUBLE_EQ(metrics.braked_time_s(), 2.25) << "braking, awaiting the verdict and replanning";
+  ASSERT_EQ(metrics.trigger_states_size(), 4);
+  EXPECT_EQ(metrics.trigger_states(1).state(), v1::TRIGGER_STATE_BRAKING);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 //   <root>/episodes/<episode_id>/events.jsonl   the episode's event stream, one EpisodeEvent per line
 //                                               (step events are the per-step trace); appended and flushed
 //   <root>/episodes/<episode_id>/map_<storey>.png, maps.binpb   top-down maps, when rendered
+//   <root>/episodes/<episode_id>/recording/     frames and actions (RunOptions.record_dataset), seed 004's layout
 //
 //   SITENAV_ASSIGN_OR_RETURN(auto store, EpisodeStore::Open(DataDir("orchestrator")));
 //   SITENAV_RETURN_IF_ERROR(store->Save(episode));

@@ -46,4 +46,46 @@ DiscreteAction ExpertAction(const std::vector<Eigen::Vector3d>& path, const Eige
   return DiscreteAction::kMoveForward;
 }
 
+namespace {
+// Recovery ends this far from where the robot was first blocked, in metres.
+constexpr double kRecoveredM = 1.0;
+// At most half a turn per recovery attempt, in turn steps (15 degrees on the seeds' profiles).
+constexpr int kMaxRecoveryTurns = 12;
+}  // namespace
+
+std::optional<DiscreteAction> CollisionRecovery::Override(const Eigen::Vector3d& position, uint32_t collision_count,
+                                                          double bearing_rad, double step_m) {
+  if (attempts_ > 0 && (position - blocked_at_).head<2>().norm() >= kRecoveredM) {
+    attempts_ = 0;
+    queued_.clear();
+  }
+  const bool blocked = forward_from_ && collision_count > forward_from_->second &&
+                       (position - forward_from_->first).head<2>().norm() < 0.5 * step_m;
+  if (blocked) {
+    if (attempts_ == 0) {
+      blocked_at_ = position;
+      offset_ = 0;
+      first_left_ = bearing_rad >= 0;
+    }
+    ++attempts_;
+    // Headings 30, -30, 60, -60 ... 180 degrees off the first blocked one (path side first), then again.
+    const int k = (attempts_ - 1) % (kMaxRecoveryTurns - 1);
+    const int magnitude = 2 * (k / 2 + 1);
+    const int target = ((k % 2 == 0) == first_left_ ? 1 : -1) * std::min(magnitude, kMaxRecoveryTurns);
+    const int turns = target - offset_;
+    offset_ = target;
+    queued_.assign(std::abs(turns), turns > 0 ? DiscreteAction::kTurnLeft : DiscreteAction::kTurnRight);
+    queued_.insert(queued_.end(), 2, DiscreteAction::kMoveForward);
+  }
+  if (queued_.empty()) return std::nullopt;
+  const DiscreteAction next = queued_.front();
+  queued_.pop_front();
+  return next;
+}
+
+void CollisionRecovery::Took(DiscreteAction action, const Eigen::Vector3d& position, uint32_t collision_count) {
+  forward_from_.reset();
+  if (action == DiscreteAction::kMoveForward) forward_from_ = std::make_pair(position, collision_count);
+}
+
 }  // namespace sitenav::orchestrator

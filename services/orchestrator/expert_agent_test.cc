@@ -2,7 +2,10 @@
 // L-shaped path with the ObjectNav agent's and the quadruped's discrete actions to its end.
 #include "services/orchestrator/expert_agent.h"
 
+#include <algorithm>
 #include <cmath>
+#include <optional>
+#include <vector>
 
 #include "gtest/gtest.h"
 
@@ -94,6 +97,84 @@ TEST(ExpertAgentTest, FollowsAnLShapedPathToItsEnd) {
     const int forward_bound = static_cast<int>(1.2 * length / p.step_m);
     EXPECT_LT(steps, forward_bound + 60) << "step " << p.step_m;
   }
+}
+
+// A column the path grazes but the body cannot pass as the rule heads (the navmesh's erosion and the
+// body differ): without recovery the rule repeats the blocked forward step; with it the robot gets by.
+int PastAColumn(bool recover, Eigen::Vector3d* end, int* attempts) {
+  const Eigen::Vector3d goal(4, 0, 0), column(1.0, 0.12, 0);
+  const double step_m = 0.25, turn_rad = 15 * kPi / 180, clearance_m = 0.4;  // column radius + body radius
+  ExpertParams params;
+  params.point_spacing_m = step_m;
+  CollisionRecovery recovery;
+  Eigen::Vector3d position(0, 0, 0);
+  double yaw = 0;
+  uint32_t collisions = 0;
+  for (int step = 0; step < 300; ++step) {
+    if ((position - goal).norm() < 0.5) {
+      *end = position;
+      return step;
+    }
+    DiscreteAction action = ExpertAction({position, goal}, position, yaw, params);
+    const double bearing = std::remainder(std::atan2(goal.y() - position.y(), goal.x() - position.x()) - yaw, 2 * kPi);
+    if (recover) {
+      if (const auto a = recovery.Override(position, collisions, bearing, step_m)) action = *a;
+      recovery.Took(action, position, collisions);
+    }
+    if (action == DiscreteAction::kMoveForward) {
+      const Eigen::Vector3d next = position + step_m * Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0);
+      // Blocked without sliding: the sub-step into the column does not happen.
+      if ((next - column).head<2>().norm() < clearance_m) {
+        ++collisions;
+      } else {
+        position = next;
+      }
+    } else if (action == DiscreteAction::kTurnLeft) {
+      yaw += turn_rad;
+    } else if (action == DiscreteAction::kTurnRight) {
+      yaw -= turn_rad;
+    }
+    *attempts = std::max(*attempts, recovery.attempts());
+  }
+  *end = position;
+  return -1;
+}
+
+TEST(ExpertAgentTest, CollisionRecoveryGetsPastWhatBlocksTheRule) {
+  Eigen::Vector3d end;
+  int attempts = 0;
+  EXPECT_EQ(PastAColumn(false, &end, &attempts), -1) << "the rule alone is stuck at " << end.transpose();
+  EXPECT_LT(end.x(), 1.0);
+  const int steps = PastAColumn(true, &end, &attempts);
+  ASSERT_GT(steps, 0) << "stuck at " << end.transpose();
+  EXPECT_LT(steps, 60);
+  EXPECT_GE(attempts, 1);
+}
+
+TEST(ExpertAgentTest, CollisionRecoveryTurnsTowardsThePathFirstThenTheOtherWay) {
+  CollisionRecovery recovery;
+  const Eigen::Vector3d at(0, 0, 0);
+  EXPECT_FALSE(recovery.Override(at, 0, 0.1, 0.25).has_value()) << "nothing blocked yet";
+  recovery.Took(DiscreteAction::kMoveForward, at, 0);
+  // Blocked (one more collision, no motion), the path's next point on the left: two left turns, two steps.
+  std::vector<DiscreteAction> taken;
+  std::optional<DiscreteAction> a = recovery.Override(at, 1, 0.1, 0.25);
+  while (a) {
+    taken.push_back(*a);
+    recovery.Took(*a, at, 1);
+    if (taken.size() == 3) break;  // the first recovery step forward
+    a = recovery.Override(at, 1, 0.1, 0.25);
+  }
+  EXPECT_EQ(taken, (std::vector<DiscreteAction>{DiscreteAction::kTurnLeft, DiscreteAction::kTurnLeft,
+                                                DiscreteAction::kMoveForward}));
+  // That step is blocked too: the second attempt turns right, twice.
+  EXPECT_EQ(recovery.Override(at, 2, 0.1, 0.25), DiscreteAction::kTurnRight);
+  EXPECT_EQ(recovery.attempts(), 2);
+  // A forward step that moves (a slide along the column counts) is no block; 1 m away recovery ends.
+  recovery.Took(DiscreteAction::kMoveForward, at, 2);
+  const Eigen::Vector3d far(1.2, 0, 0);
+  EXPECT_EQ(recovery.Override(far, 3, 0.1, 0.25), std::nullopt);
+  EXPECT_EQ(recovery.attempts(), 0);
 }
 
 }  // namespace

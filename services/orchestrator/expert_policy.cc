@@ -52,7 +52,22 @@ absl::StatusOr<std::vector<v1::Action>> ExpertPolicy::Next(EpisodeContext& episo
   const double step_m = episode.profile().action_space().forward_step_m();
   params.point_spacing_m = step_m > 0 ? step_m : 0.25;
   *episode.pending_step()->mutable_waypoint() = goal;
-  return std::vector<v1::Action>{ToProto(ExpertAction(path, FromProto(here), YawOf(episode.state().pose()), params))};
+  const Eigen::Vector3d position = FromProto(here);
+  const double yaw = YawOf(episode.state().pose());
+  DiscreteAction action = ExpertAction(path, position, yaw, params);
+  double bearing = 0.0;  // of the path's next point
+  if (path.size() >= 2) {
+    const Eigen::Vector2d next = (path[1] - position).head<2>().norm() > 1e-3 ? (path[1] - position).head<2>()
+                                                                              : (path.back() - position).head<2>();
+    bearing = std::remainder(std::atan2(next.y(), next.x()) - yaw, 2 * 3.14159265358979323846);
+  }
+  const uint32_t collisions = episode.state().collision_count();
+  if (const std::optional<DiscreteAction> recovering =
+          recovery_.Override(position, collisions, bearing, params.point_spacing_m)) {
+    action = *recovering;
+  }
+  recovery_.Took(action, position, collisions);
+  return std::vector<v1::Action>{ToProto(action)};
 }
 
 }  // namespace sitenav::orchestrator

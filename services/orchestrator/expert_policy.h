@@ -1,6 +1,7 @@
 // The expert agent (seed 004): STOP inside the goal radius, else the PD rule (expert_agent.h) along the
 // navmesh shortest path to the nearest goal, re-planned at every step. Privileged: it reads the
 // simulator's navmesh, for upper bounds and datasets.
+// A forward step the body cannot take is recovered from by CollisionRecovery (expert_agent.h).
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_EXPERT_POLICY_H_
 #define SITENAV_SERVICES_ORCHESTRATOR_EXPERT_POLICY_H_
 
@@ -16,6 +17,7 @@ class ExpertPolicy final : public Policy {
 
  private:
   ExpertParams params_;
+  CollisionRecovery recovery_;
 };
 
 }  // namespace sitenav::orchestrator

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 #include <utility>
 
 #include "Eigen/Geometry"
@@ -31,15 +33,46 @@ constexpr double kMaxRangeM = 5.0;
 constexpr double kTakeOffWithinM = 1.0;
 constexpr double kLandWithinM = 0.4;
 constexpr uint32_t kMaxFlightSteps = 80;
+// In the air a waypoint this close counts as passed.
+constexpr double kWaypointReachedM = 0.3;
+// After this many flights blocked in the air the robot keeps to the ground path (a map that only grows
+// on land would send it up into the same wall again).
+constexpr uint32_t kMaxBlockedFlights = 2;
 constexpr double kDefaultCriticalAltitudeM = 0.3;  // trigger.proto OittConfig default z_h
 constexpr uint32_t kDefaultFrameCount = 3;         // trigger.proto OittConfig default |O_seq|
+// The ground-truth verdict: a soft object counts as the obstacle when an air sample passes within this of
+// its bounds (the planner climbs a little ahead of what it flies over), and its bounds are cleared with
+// this margin (a map cell, so that the voxels at its faces go too).
+constexpr double kSoftUnderAirM = 0.3;
+constexpr double kClearMarginM = kMapResolutionM;
 
 double Planar(const v1::Point3& a, const v1::Point3& b) { return std::hypot(a.x_m() - b.x_m(), a.y_m() - b.y_m()); }
 
+// Calls visit(index) for each cell of `g` (row 0 at the largest y) whose centre lies within `margin_m` of
+// `box` in plan.
+template <typename Visit>
+void ForCellsIn(const v1::GridGeometry& g, const v1::Box3& box, double margin_m, Visit visit) {
+  if (g.resolution_m() <= 0) return;
+  const double r = g.resolution_m();
+  // The cells whose centres (index + 0.5) * r lie in [lo, hi] metres from the grid's edge, clipped to it.
+  const auto first = [&](double lo) { return std::max<long>(0, static_cast<long>(std::ceil(lo / r - 0.5))); };
+  const auto last = [&](double hi, uint32_t cells) {
+    return std::min<long>(static_cast<long>(cells) - 1, static_cast<long>(std::floor(hi / r - 0.5)));
+  };
+  const long col0 = first(box.min().x_m() - margin_m - g.top_left().x_m());
+  const long col1 = last(box.max().x_m() + margin_m - g.top_left().x_m(), g.width_cells());
+  const long row0 = first(g.top_left().y_m() - box.max().y_m() - margin_m);
+  const long row1 = last(g.top_left().y_m() - box.min().y_m() + margin_m, g.height_cells());
+  for (long row = row0; row <= row1; ++row) {
+    for (long col = col0; col <= col1; ++col) visit(static_cast<size_t>(row) * g.width_cells() + static_cast<size_t>(col));
+  }
+}
+
 }  // namespace
 
-LandAirPolicy::LandAirPolicy(const v1::AgentSpec& agent)
-    : land_(agent.expert()),
+LandAirPolicy::LandAirPolicy(const v1::AgentSpec& agent, TraversabilitySource source)
+    : source_(source),
+      land_(agent.expert()),
       frame_count_(std::max<uint32_t>(1, agent.trigger().oitt().has_frame_count() ? agent.trigger().oitt().frame_count()
                                                                                   : kDefaultFrameCount)) {}
 
@@ -68,9 +101,13 @@ LandAirPolicy::~LandAirPolicy() {
 absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
   services_ = episode.services();
   session_ = episode.episode_id();
-  if (!services_.trigger || !services_.planner || !services_.mapping) {
+  if (!services_.planner || !services_.mapping) {
     return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
-                          "agent.kind: the land-air agent needs the trigger, planner and mapping services");
+                          "agent.kind: the land-air agents need the planner and mapping services");
+  }
+  if (source_ == TraversabilitySource::kVlm && !services_.trigger) {
+    return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
+                          "agent.kind: the VLM land-air agent needs the trigger service");
   }
   for (const v1::CameraSpec& camera : episode.profile().cameras()) {
     const auto& has = camera.modalities();
@@ -84,10 +121,13 @@ absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
                           absl::StrCat("robot profile ", episode.profile().name(), ": no navigation depth camera"));
   }
   observe_.add_camera_names(camera_name_);
-  observe_.add_modalities(v1::MODALITY_RGB);
   observe_.add_modalities(v1::MODALITY_DEPTH);
-  observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
-  {
+  if (source_ == TraversabilitySource::kGroundTruth) {
+    SITENAV_RETURN_IF_ERROR(ReadSoftObstacles(episode));
+  } else {
+    // The VLM's frames.
+    observe_.add_modalities(v1::MODALITY_RGB);
+    observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
     grpc::ClientContext context;
     episode.Prepare(context, services_.call_timeout);
     v1::CreateTriggerSessionRequest request;
@@ -127,34 +167,23 @@ absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
 
 absl::StatusOr<std::vector<v1::Action>> LandAirPolicy::Next(EpisodeContext& episode) {
   SITENAV_ASSIGN_OR_RETURN(const v1::Action action, Decide(episode));
-  if (action == v1::ACTION_STOP) SITENAV_RETURN_IF_ERROR(RecordTriggerCounters(episode));
+  const bool trigger = source_ == TraversabilitySource::kVlm;
+  if (action == v1::ACTION_STOP && trigger) SITENAV_RETURN_IF_ERROR(RecordTriggerCounters(episode));
   const double before_m = episode.state().path_length_m();
   SITENAV_ASSIGN_OR_RETURN(const v1::StepResponse response, episode.Step({action}, &observe_));
   KeepFrame(response.observation());
   if (latest_ && episode.state().mode() == v1::LOCOMOTION_MODE_LAND) SITENAV_RETURN_IF_ERROR(Integrate(episode, *latest_));
-  SITENAV_RETURN_IF_ERROR(Report(episode, episode.state().path_length_m() - before_m));
+  if (trigger) SITENAV_RETURN_IF_ERROR(Report(episode, episode.state().path_length_m() - before_m));
   return std::vector<v1::Action>{};
 }
 
 absl::StatusOr<v1::Action> LandAirPolicy::Decide(EpisodeContext& episode) {
   const v1::RobotState& state = episode.state();
   const v1::Point3 ground = Ground(episode);
-  if (state.mode() == v1::LOCOMOTION_MODE_AIR) {
-    // Land where the trajectory comes down, or where a flight blocked by walls gives up.
-    if (!flight_end_ || Planar(ground, *flight_end_) < kLandWithinM || ++flight_steps_ > kMaxFlightSteps) {
-      flight_end_.reset();
-      flight_steps_ = 0;
-      return v1::ACTION_LAND;
-    }
-    // Straight at the end of the air segment: turn until it lies within half a turn of the heading.
-    const Eigen::Vector3d forward = FromProto(state.pose().orientation()) * Eigen::Vector3d::UnitX();
-    const double bearing = std::atan2(flight_end_->y_m() - ground.y_m(), flight_end_->x_m() - ground.x_m());
-    const double error = std::remainder(bearing - std::atan2(forward.y(), forward.x()), 2 * M_PI);
-    const double half_turn = 0.5 * episode.profile().action_space().turn_angle_rad();
-    if (error > half_turn) return v1::ACTION_TURN_LEFT;
-    if (error < -half_turn) return v1::ACTION_TURN_RIGHT;
-    return v1::ACTION_MOVE_FORWARD;
-  }
+  if (state.mode() == v1::LOCOMOTION_MODE_AIR) return Fly(episode);
+  landing_asked_ = false;
+  flight_steps_ = 0;
+  air_recovery_ = CollisionRecovery();
   if (take_off_at_) {
     // A fly verdict: keep to the ground path until the obstacle, then take off.
     if (Planar(ground, *take_off_at_) < kTakeOffWithinM ||
@@ -163,8 +192,13 @@ absl::StatusOr<v1::Action> LandAirPolicy::Decide(EpisodeContext& episode) {
       return v1::ACTION_TAKE_OFF;
     }
   } else if (flight_end_) {
-    flight_end_.reset();  // landed
-  } else if (frames_.size() >= frame_count_ && (!planned_once_ || state.step_count() - last_plan_step_ >= kPlanEverySteps)) {
+    // Landed: replan from here at once.
+    flight_end_.reset();
+    flight_path_.clear();
+    planned_once_ = false;
+  }
+  if (!take_off_at_ && !flight_end_ && frames_seen_ >= frame_count_ &&
+      (!planned_once_ || state.step_count() - last_plan_step_ >= kPlanEverySteps)) {
     SITENAV_RETURN_IF_ERROR(PlanAndEvaluate(episode));
     if (take_off_at_ && Planar(ground, *take_off_at_) < kTakeOffWithinM) {
       take_off_at_.reset();
@@ -175,14 +209,113 @@ absl::StatusOr<v1::Action> LandAirPolicy::Decide(EpisodeContext& episode) {
   return actions.empty() ? v1::ACTION_STOP : actions.front();
 }
 
+v1::Action LandAirPolicy::Fly(EpisodeContext& episode) {
+  const v1::RobotState& state = episode.state();
+  const v1::Point3 ground = Ground(episode);
+  const bool refused = landing_asked_;  // the last action was LAND and the robot is still in the air
+  landing_asked_ = false;
+  // The waypoints up to the one nearest the robot are behind it.
+  if (!flight_path_.empty()) {
+    auto nearest = std::min_element(flight_path_.begin(), flight_path_.end(), [&](const v1::Point3& a, const v1::Point3& b) {
+      return Planar(ground, a) < Planar(ground, b);
+    });
+    flight_path_.erase(flight_path_.begin(), nearest);
+    while (flight_path_.size() > 1 && Planar(ground, flight_path_.front()) < kWaypointReachedM) flight_path_.pop_front();
+  }
+  const Eigen::Vector3d forward = FromProto(state.pose().orientation()) * Eigen::Vector3d::UnitX();
+  const double yaw = std::atan2(forward.y(), forward.x());
+  double bearing = 0.0;  // of the next waypoint, relative to the heading
+  if (!flight_path_.empty()) {
+    const v1::Point3& next = flight_path_.front();
+    bearing = std::remainder(std::atan2(next.y_m() - ground.y_m(), next.x_m() - ground.x_m()) - yaw, 2 * M_PI);
+  }
+  const Eigen::Vector3d position = FromProto(ground);
+  const uint32_t collisions = state.collision_count();
+  const int attempts_before = air_recovery_.attempts();
+  const double step_m = episode.profile().action_space().forward_step_m() > 0 ? episode.profile().action_space().forward_step_m() : 0.25;
+  std::optional<DiscreteAction> recovering = air_recovery_.Override(position, collisions, bearing, step_m);
+  const bool blocked = air_recovery_.attempts() > attempts_before;
+  if (blocked && air_recovery_.attempts() == 1) ++blocked_flights_;
+  const bool arrived = flight_path_.empty() || Planar(ground, flight_path_.back()) < kLandWithinM;
+  // Land at the end of the flight, when it takes too long, or when blocked (the map below is replanned
+  // from the ground); a refused landing (over an obstacle) flies on, with the recovery when blocked, and
+  // asks again on the next step.
+  if (!refused && (arrived || blocked || ++flight_steps_ > kMaxFlightSteps)) {
+    air_recovery_.Took(DiscreteAction::kStop, position, collisions);
+    landing_asked_ = true;
+    return v1::ACTION_LAND;
+  }
+  DiscreteAction action = DiscreteAction::kMoveForward;
+  const double half_turn = 0.5 * episode.profile().action_space().turn_angle_rad();
+  if (recovering) {
+    action = *recovering;
+  } else if (bearing > half_turn) {
+    action = DiscreteAction::kTurnLeft;
+  } else if (bearing < -half_turn) {
+    action = DiscreteAction::kTurnRight;
+  }
+  air_recovery_.Took(action, position, collisions);
+  switch (action) {
+    case DiscreteAction::kTurnLeft:
+      return v1::ACTION_TURN_LEFT;
+    case DiscreteAction::kTurnRight:
+      return v1::ACTION_TURN_RIGHT;
+    default:
+      return v1::ACTION_MOVE_FORWARD;
+  }
+}
+
 absl::Status LandAirPolicy::PlanAndEvaluate(EpisodeContext& episode) {
   planned_once_ = true;
   last_plan_step_ = episode.state().step_count();
   SITENAV_ASSIGN_OR_RETURN(std::optional<v1::Trajectory> candidate, Optimize(episode));
   if (!candidate) return absl::OkStatus();
+  Verdict verdict;
+  if (source_ == TraversabilitySource::kGroundTruth) {
+    verdict = JudgeFromGroundTruth(episode, *candidate);
+  } else {
+    SITENAV_ASSIGN_OR_RETURN(verdict, AskTrigger(episode, *candidate));
+  }
+  if (verdict.clear) {
+    // Traversable: clear the obstacle from the map (seed 002 eq. 4) and replan on land.
+    grpc::ClientContext context;
+    episode.Prepare(context, services_.call_timeout);
+    v1::ApplyTraversabilityRequest apply;
+    apply.set_session_id(session_);
+    *apply.mutable_update() = *verdict.clear;
+    v1::ApplyTraversabilityResponse applied;
+    const grpc::Status status = services_.mapping->ApplyTraversability(&context, apply, &applied);
+    if (!status.ok()) return episode.CallFailed("mapping", "ApplyTraversability", status);
+    SITENAV_RETURN_IF_ERROR(Optimize(episode).status());
+    resumed_ = true;
+    return absl::OkStatus();
+  }
+  if (!verdict.event || blocked_flights_ >= kMaxBlockedFlights) return absl::OkStatus();
+  // Fly: from the first sample above z_h to the first one back below it, along the samples between.
+  const double z_h = CriticalAltitude(episode);
+  flight_path_.clear();
+  uint32_t index = 0;
+  for (const v1::TrajectorySegment& segment : candidate->segments()) {
+    for (const v1::TrajectorySample& sample : segment.samples()) {
+      if (index++ < verdict.first_event_sample) continue;
+      flight_path_.push_back(sample.position());
+      if (!take_off_at_) {
+        take_off_at_ = sample.position();
+      } else if (sample.altitude_m() <= z_h) {
+        flight_end_ = sample.position();
+        return absl::OkStatus();
+      }
+    }
+  }
+  if (!flight_path_.empty()) flight_end_ = flight_path_.back();  // it flies to the goal
+  return absl::OkStatus();
+}
+
+absl::StatusOr<LandAirPolicy::Verdict> LandAirPolicy::AskTrigger(EpisodeContext& episode,
+                                                                  const v1::Trajectory& candidate) {
   v1::EvaluateTrajectoryRequest request;
   request.set_session_id(session_);
-  *request.mutable_candidate() = *candidate;
+  *request.mutable_candidate() = candidate;
   for (const v1::Image& frame : frames_) *request.add_recent_frames() = frame;
   *request.mutable_camera_position() = latest_->camera_pose().position();
   request.set_episode_time_s(EpisodeTime(episode));
@@ -208,43 +341,94 @@ absl::Status LandAirPolicy::PlanAndEvaluate(EpisodeContext& episode) {
     if (response.has_vlm_call()) *episode.pending_step()->mutable_vlm_call() = response.vlm_call();
     *episode.pending_step()->mutable_rationale() = response.assessment().reason();
   }
+  Verdict verdict;
   if (response.replan_required() && response.has_map_update()) {
-    // Traversable: clear the obstacle from the map (seed 002 eq. 4) and replan on land.
-    grpc::ClientContext context;
-    episode.Prepare(context, services_.call_timeout);
-    v1::ApplyTraversabilityRequest apply;
-    apply.set_session_id(session_);
-    *apply.mutable_update() = response.map_update();
-    v1::ApplyTraversabilityResponse applied;
-    const grpc::Status status = services_.mapping->ApplyTraversability(&context, apply, &applied);
-    if (!status.ok()) return episode.CallFailed("mapping", "ApplyTraversability", status);
-    SITENAV_RETURN_IF_ERROR(Optimize(episode).status());
-    resumed_ = true;
-    return absl::OkStatus();
+    verdict.clear = response.map_update();
+  } else if (response.event() && response.decided_mode() == v1::LOCOMOTION_MODE_AIR) {
+    verdict.event = true;
+    verdict.first_event_sample = response.first_event_sample();
   }
-  if (!response.event() || response.decided_mode() != v1::LOCOMOTION_MODE_AIR) return absl::OkStatus();
-  // Fly: from the first sample above z_h to the first one back below it.
-  const double z_h = episode.agent().trigger().oitt().has_critical_altitude_m()
-                         ? episode.agent().trigger().oitt().critical_altitude_m()
-                         : kDefaultCriticalAltitudeM;
+  return verdict;
+}
+
+LandAirPolicy::Verdict LandAirPolicy::JudgeFromGroundTruth(EpisodeContext& episode, const v1::Trajectory& candidate) {
+  const double z_h = CriticalAltitude(episode);
+  Verdict verdict;
+  // The OITT event (seed 002): the first sample above z_h; the air stretch runs until one is back below.
+  std::vector<Eigen::Vector2d> air;
   uint32_t index = 0;
-  bool above = false;
-  for (const v1::TrajectorySegment& segment : candidate->segments()) {
+  bool landed = false;
+  for (const v1::TrajectorySegment& segment : candidate.segments()) {
     for (const v1::TrajectorySample& sample : segment.samples()) {
-      if (index++ < response.first_event_sample()) continue;
-      if (!above) {
-        take_off_at_ = sample.position();
-        above = true;
-      } else if (sample.altitude_m() <= z_h) {
-        flight_end_ = sample.position();
-        return absl::OkStatus();
+      if (sample.altitude_m() > z_h) {
+        if (!verdict.event) verdict.first_event_sample = index;
+        verdict.event = true;
+        air.emplace_back(sample.position().x_m(), sample.position().y_m());
+      } else if (verdict.event) {
+        landed = true;
+        break;
       }
+      ++index;
     }
+    if (landed) break;
   }
-  if (!candidate->segments().empty() && !candidate->segments().rbegin()->samples().empty()) {
-    flight_end_ = candidate->segments().rbegin()->samples().rbegin()->position();  // it flies to the goal
+  if (!verdict.event) return verdict;
+  v1::TriggerDecisionRecord* record = episode.pending_step()->mutable_trigger();
+  record->set_event(true);
+  // The soft object the air stretch passes over, if any.
+  for (auto it = soft_.begin(); it != soft_.end(); ++it) {
+    const v1::Box3& b = it->bounds();
+    const bool under = std::any_of(air.begin(), air.end(), [&](const Eigen::Vector2d& p) {
+      return p.x() >= b.min().x_m() - kSoftUnderAirM && p.x() <= b.max().x_m() + kSoftUnderAirM &&
+             p.y() >= b.min().y_m() - kSoftUnderAirM && p.y() <= b.max().y_m() + kSoftUnderAirM;
+    });
+    if (!under) continue;
+    v1::TraversabilityUpdate update;
+    update.set_update_id(absl::StrCat("soft-", it->instance_id()));
+    const Eigen::Vector3d lo = FromProto(b.min()) - Eigen::Vector3d::Constant(kClearMarginM);
+    const Eigen::Vector3d hi = FromProto(b.max()) + Eigen::Vector3d::Constant(kClearMarginM);
+    ToProto(lo, update.mutable_region()->mutable_min());
+    ToProto(hi, update.mutable_region()->mutable_max());
+    // The clearance ball is centred on the object (not on the camera, which the expert does not need) and
+    // just holds its box, so that the box alone bounds what is cleared.
+    ToProto(0.5 * (lo + hi), update.mutable_camera_position());
+    update.set_d_clear_m(std::min(10.0, 0.5 * (hi - lo).norm() + kClearMarginM));
+    verdict.clear = std::move(update);
+    record->set_decided_mode(v1::LOCOMOTION_MODE_LAND);
+    record->mutable_assessment()->set_traversable(true);
+    record->mutable_assessment()->set_mode(v1::LOCOMOTION_MODE_LAND);
+    record->mutable_assessment()->set_reason(
+        absl::StrCat("ground truth: ", it->category(), " (instance ", it->instance_id(), ") is soft"));
+    *episode.pending_step()->mutable_rationale() = record->assessment().reason();
+    soft_.erase(it);  // cleared for good
+    return verdict;
+  }
+  record->set_decided_mode(v1::LOCOMOTION_MODE_AIR);
+  record->mutable_assessment()->set_mode(v1::LOCOMOTION_MODE_AIR);
+  record->mutable_assessment()->set_reason("ground truth: no soft object under the air stretch");
+  *episode.pending_step()->mutable_rationale() = record->assessment().reason();
+  return verdict;
+}
+
+absl::Status LandAirPolicy::ReadSoftObstacles(EpisodeContext& episode) {
+  grpc::ClientContext context;
+  episode.Prepare(context, services_.call_timeout);
+  v1::ListObjectInstancesRequest request;
+  request.set_session_id(session_);
+  v1::ListObjectInstancesResponse response;
+  const grpc::Status status = services_.sim->ListObjectInstances(&context, request, &response);
+  if (!status.ok()) return episode.CallFailed("sim", "ListObjectInstances", status);
+  for (const v1::ObjectInstance& instance : response.instances()) {
+    if (!instance.soft() || !instance.has_bounds()) continue;
+    soft_.push_back(instance);
+    soft_bounds_.push_back(instance.bounds());
   }
   return absl::OkStatus();
+}
+
+double LandAirPolicy::CriticalAltitude(const EpisodeContext& episode) const {
+  const v1::OittConfig& oitt = episode.agent().trigger().oitt();
+  return oitt.has_critical_altitude_m() ? oitt.critical_altitude_m() : kDefaultCriticalAltitudeM;
 }
 
 absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeContext& episode) {
@@ -274,6 +458,18 @@ absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeCon
   // Unknown space is planned through as free (it is mapped before the robot gets there).
   for (char& cost : *grid.mutable_grid()->mutable_costs()) {
     if (static_cast<unsigned char>(cost) == kUnknownCost) cost = 0;
+  }
+  // The privileged expert knows it pushes through soft objects: they are no obstacle to its planner, so
+  // the trajectory stays on land through them.
+  std::string& costs = *grid.mutable_grid()->mutable_costs();
+  v1::ScalarGrid& tops = *grid.mutable_obstacle_top_height_m();
+  for (const v1::Box3& box : soft_bounds_) {
+    ForCellsIn(grid.grid().geometry(), box, kClearMarginM, [&](size_t i) {
+      if (i < costs.size()) costs[i] = 0;
+    });
+    ForCellsIn(tops.geometry(), box, kClearMarginM, [&](size_t i) {
+      if (i < static_cast<size_t>(tops.values_size())) tops.set_values(static_cast<int>(i), std::numeric_limits<float>::quiet_NaN());
+    });
   }
   grpc::ClientContext context;
   episode.Prepare(context, services_.call_timeout);
@@ -348,6 +544,8 @@ absl::Status LandAirPolicy::RecordTriggerCounters(EpisodeContext& episode) {
 void LandAirPolicy::KeepFrame(const v1::Observation& observation) {
   for (const v1::CameraFrame& frame : observation.frames()) {
     if (frame.camera_name() != camera_name_) continue;
+    // The VLM verdict needs |O_seq| colour frames; the ground-truth one plans on the same steps.
+    if (frame.has_rgb() || source_ == TraversabilitySource::kGroundTruth) ++frames_seen_;
     if (frame.has_rgb()) {
       frames_.push_back(frame.rgb());
       while (frames_.size() > frame_count_) frames_.pop_front();

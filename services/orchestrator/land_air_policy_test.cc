@@ -1,13 +1,17 @@
 // A land-air point-goal episode with a soft curtain across the ground-floor corridor of the sample
-// building, run by the expert land-air agent against the real sitenav-bim, sitenav-sim, sitenav-planner,
-// sitenav-trigger (with sitenav-vlm's baseline backend behind it) and sitenav-mapping binaries: the
-// planned trajectory rises over the mapped curtain, the trigger decides (the baseline judges "rigid, fly"),
-// the robot flies over and lands, reaches the goal and the energy is accounted; with a model that judges
-// the curtain soft, mapping clears it and the robot drives through on land; generated land-air episodes
-// (episode_generator.h) run to success with their precomputed geodesic distance.
+// building, against the real sitenav-bim, sitenav-sim, sitenav-planner, sitenav-trigger (with
+// sitenav-vlm's baseline backend behind it) and sitenav-mapping binaries. The VLM agent (seed 002's
+// loop): the planned trajectory rises over the mapped curtain, the trigger decides (the baseline judges
+// "rigid, fly"), the robot flies over and lands, reaches the goal, the energy is accounted and its VLM
+// calls are those the proxy recorded; with a model that judges the curtain soft, mapping clears it and
+// the robot drives through on land. The privileged expert knows the curtain is soft from the simulator,
+// keeps it out of its planning grid and drives through it on land (a rigid one gets a fly verdict), never
+// calling the VLM; generated land-air episodes (episode_generator.h) run to success with it on land, with
+// their precomputed geodesic distance.
 #include "services/orchestrator/episode_runner.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <optional>
 
@@ -16,6 +20,7 @@
 #include "common/bim_client.h"
 #include "common/file.h"
 #include "common/geometry_proto.h"
+#include "grpcpp/client_context.h"
 #include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
 #include "services/orchestrator/episode_generator.h"
@@ -92,12 +97,24 @@ class LandAirStack {
 
   const std::string& building_id() const { return building_id_; }
 
-  // Runs `spec` (the curtain episode by default) with the expert land-air agent; `steps` gets the step
+  // The calls the VLM proxy recorded (every task, every episode).
+  int VlmCallsRecorded() const {
+    auto stub = v1::VlmService::NewStub(Channel(vlm_));
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    v1::ListVlmCallsRequest request;
+    request.set_page_size(1000);
+    v1::ListVlmCallsResponse response;
+    EXPECT_TRUE(stub->ListVlmCalls(&context, request, &response).ok());
+    return response.calls_size();
+  }
+
+  // Runs `spec` (the curtain episode by default) with the land-air agent `kind`; `steps` gets the step
   // events.
-  v1::EpisodeResult Run(std::vector<v1::EpisodeStep>* steps, v1::EpisodeState* state,
+  v1::EpisodeResult Run(v1::AgentKind kind, std::vector<v1::EpisodeStep>* steps, v1::EpisodeState* state,
                         std::optional<v1::EpisodeSpec> spec = std::nullopt) const {
     v1::AgentSpec agent;
-    agent.set_kind(v1::AGENT_KIND_EXPERT);
+    agent.set_kind(kind);
     EpisodeRunner runner(Services(), "landair-curtain", spec ? *spec : CurtainEpisode(), agent, {}, [&](v1::EpisodeEvent event) {
       if (event.has_step()) steps->push_back(event.step());
     });
@@ -130,7 +147,7 @@ TEST(LandAirPolicyTest, RigidVerdictFliesOverTheCurtain) {
   LandAirStack stack;  // the baseline backend answers "rigid, fly"
   std::vector<v1::EpisodeStep> steps;
   v1::EpisodeState state;
-  const v1::EpisodeResult result = stack.Run(&steps, &state);
+  const v1::EpisodeResult result = stack.Run(v1::AGENT_KIND_VLM, &steps, &state);
   ASSERT_NO_FATAL_FAILURE(ExpectReachedTheGoal(state, result));
   const v1::EpisodeMetrics& m = result.metrics();
 
@@ -149,6 +166,7 @@ TEST(LandAirPolicyTest, RigidVerdictFliesOverTheCurtain) {
   EXPECT_GT(decision->trigger().braked_time_s(), 0.0);
   EXPECT_LT(decision->pose().position().x_m(), 9.0) << "decided before the curtain";
   EXPECT_GE(m.vlm_calls(), 1u);
+  EXPECT_EQ(static_cast<int>(m.vlm_calls()), stack.VlmCallsRecorded()) << "the calls reported are the proxy's";
   EXPECT_TRUE(flew);
   EXPECT_EQ(m.energy().mode_switches(), 2u) << "took off and landed once";
   EXPECT_GT(AirEnergy(m.energy()), 0.0);
@@ -166,7 +184,7 @@ TEST(LandAirPolicyTest, TraversableVerdictClearsTheMapAndDrivesThrough) {
   LandAirStack stack({"--vlm_base_url=" + (*fake)->base_url(), "--vlm_model=fake-vl"});
   std::vector<v1::EpisodeStep> steps;
   v1::EpisodeState state;
-  const v1::EpisodeResult result = stack.Run(&steps, &state);
+  const v1::EpisodeResult result = stack.Run(v1::AGENT_KIND_VLM, &steps, &state);
   ASSERT_NO_FATAL_FAILURE(ExpectReachedTheGoal(state, result));
   const v1::EpisodeMetrics& m = result.metrics();
   int events = 0;
@@ -187,6 +205,55 @@ TEST(LandAirPolicyTest, TraversableVerdictClearsTheMapAndDrivesThrough) {
   EXPECT_EQ(AirEnergy(m.energy()), 0.0);
 }
 
+TEST(LandAirPolicyTest, ExpertKnowsWhatIsSoftAndDrivesThroughItWithoutTheVlm) {
+  LandAirStack stack;  // a VLM that would answer "rigid, fly", were it asked
+  std::vector<v1::EpisodeStep> steps;
+  v1::EpisodeState state;
+  const v1::EpisodeResult result = stack.Run(v1::AGENT_KIND_EXPERT, &steps, &state);
+  ASSERT_NO_FATAL_FAILURE(ExpectReachedTheGoal(state, result));
+  const v1::EpisodeMetrics& m = result.metrics();
+  int events = 0;
+  bool passed = false;
+  for (const v1::EpisodeStep& step : steps) {
+    EXPECT_EQ(step.mode(), v1::LOCOMOTION_MODE_LAND) << "step " << step.step_index();
+    EXPECT_FALSE(step.has_vlm_call()) << "step " << step.step_index();
+    passed |= step.pose().position().x_m() > 9.5;
+    if (!step.has_trigger() || !step.trigger().event()) continue;
+    ++events;
+    EXPECT_EQ(step.trigger().decided_mode(), v1::LOCOMOTION_MODE_LAND) << "step " << step.step_index();
+  }
+  EXPECT_EQ(events, 0) << "the soft curtain is kept out of the expert's planning grid: no trajectory rises over it";
+  EXPECT_TRUE(passed) << "through the curtain at x = 9";
+  EXPECT_EQ(m.vlm_calls(), 0u);
+  EXPECT_EQ(stack.VlmCallsRecorded(), 0);
+  EXPECT_EQ(m.energy().mode_switches(), 0u);
+  EXPECT_EQ(AirEnergy(m.energy()), 0.0);
+
+  // The same curtain, rigid this time: not cleared from the map; a fly verdict, still without the VLM.
+  // The robot keeps to its ground path until the take-off point, and the navmesh (which a rigid curtain
+  // is carved from) leads round this one on land, so it may not need to fly.
+  v1::EpisodeSpec rigid = stack.CurtainEpisode();
+  rigid.mutable_placements(0)->set_soft(false);
+  steps.clear();
+  const v1::EpisodeResult around = stack.Run(v1::AGENT_KIND_EXPERT, &steps, &state, rigid);
+  ASSERT_NO_FATAL_FAILURE(ExpectReachedTheGoal(state, around));
+  bool flew = false, went_round = false;
+  const v1::EpisodeStep* decision = nullptr;
+  for (const v1::EpisodeStep& step : steps) {
+    flew |= step.mode() == v1::LOCOMOTION_MODE_AIR;
+    went_round |= std::abs(step.pose().position().y_m() - 7.5) > 0.5;
+    if (step.trigger().event() && decision == nullptr) decision = &step;
+  }
+  ASSERT_NE(decision, nullptr) << "no decision in " << steps.size() << " steps";
+  EXPECT_EQ(decision->trigger().decided_mode(), v1::LOCOMOTION_MODE_AIR);
+  EXPECT_FALSE(decision->trigger().assessment().traversable());
+  EXPECT_NE(decision->trigger().assessment().reason().find("no soft object"), std::string::npos)
+      << decision->trigger().assessment().reason();
+  EXPECT_TRUE(flew || went_round) << "it drove through a rigid curtain";
+  EXPECT_EQ(around.metrics().vlm_calls(), 0u);
+  EXPECT_EQ(stack.VlmCallsRecorded(), 0);
+}
+
 TEST(LandAirPolicyTest, GeneratedEpisodesBehindACurtainSucceed) {
   LandAirStack stack;
   v1::EpisodeSetGeneratorConfig config;
@@ -200,19 +267,25 @@ TEST(LandAirPolicyTest, GeneratedEpisodesBehindACurtainSucceed) {
   const Downstream services = stack.Services();
   auto generated = GenerateEpisodeSet({.sim = services.sim, .bim = services.bim}, "landair-gen", config);
   ASSERT_TRUE(generated.ok()) << generated.status();
-  int decided = 0;
   for (const v1::EpisodeSpec& spec : generated->set.episodes()) {
     SCOPED_TRACE(spec.episode_id());
     std::vector<v1::EpisodeStep> steps;
     v1::EpisodeState state;
-    const v1::EpisodeResult result = stack.Run(&steps, &state, spec);
+    const v1::EpisodeResult result = stack.Run(v1::AGENT_KIND_EXPERT, &steps, &state, spec);
     ASSERT_NO_FATAL_FAILURE(ExpectReachedTheGoal(state, result));
+    EXPECT_EQ(result.metrics().vlm_calls(), 0u);
     EXPECT_DOUBLE_EQ(result.metrics().geodesic_distance_m(), spec.info().geodesic_distance_m());
-    decided += std::any_of(steps.begin(), steps.end(), [](const v1::EpisodeStep& s) { return s.trigger().event(); });
+    // The curtain across the ground path is soft: the privileged expert pushes through it on land (it may
+    // still fly over something rigid elsewhere), so no step in the air is over the 1.4 m curtain.
+    ASSERT_EQ(spec.placements_size(), 1);
+    const v1::Point3& curtain = spec.placements(0).pose().position();
+    for (const v1::EpisodeStep& s : steps) {
+      if (s.mode() != v1::LOCOMOTION_MODE_AIR) continue;
+      const v1::Point3& p = s.pose().position();
+      EXPECT_GT(std::hypot(p.x_m() - curtain.x_m(), p.y_m() - curtain.y_m()), 0.8)
+          << "step " << s.step_index() << " flies over the soft curtain at (" << curtain.x_m() << ", " << curtain.y_m() << ")";
+    }
   }
-  // A 1.4 m curtain blocks the straight path; where the free width is larger the planner may go round it
-  // on land, so not every generated episode needs a decision, but the curtains do make some.
-  EXPECT_GE(decided, 1);
 }
 
 }  // namespace

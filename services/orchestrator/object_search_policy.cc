@@ -201,7 +201,15 @@ class ObjectSearchPolicy final : public Policy {
       observe_.add_modalities(v1::MODALITY_RGB);
       observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
     }
-    detector_.emplace(agent_.detector(), target_, episode.spec().seed(), object_categories_);
+    const auto& classes = response.session().world().classes();
+    absl::StatusOr<std::unique_ptr<TargetDetector>> detector =
+        MakeTargetDetector(agent_.detector(), target_, episode.spec().seed(), {classes.begin(), classes.end()},
+                           episode.services().vlm ? VlmDetectCall(episode) : DetectTargetCall());
+    if (!detector.ok()) {
+      return episode.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE, std::string(detector.status().message()));
+    }
+    detector_ = std::move(*detector);
+    AddDetectorModalities();
     if (Interactive()) {
       v1::ListObjectInstancesRequest list;
       list.set_session_id(episode.episode_id());
@@ -214,6 +222,33 @@ class ObjectSearchPolicy final : public Policy {
       }
     }
     return absl::OkStatus();
+  }
+
+  // DetectTarget through the episode (deadline, cancellation, call record) with agent.vlm's backend.
+  DetectTargetCall VlmDetectCall(EpisodeContext& episode) {
+    return [this, &episode](v1::DetectTargetRequest& request) -> absl::StatusOr<v1::DetectTargetResponse> {
+      v1::VlmCallOptions* options = request.mutable_options();
+      options->set_backend(agent_.vlm().backend());
+      if (agent_.vlm().has_temperature()) options->set_temperature(agent_.vlm().temperature());
+      options->set_episode_id(episode.episode_id());
+      options->set_step_index(episode.steps_done());
+      v1::DetectTargetResponse response;
+      SITENAV_RETURN_IF_ERROR(Call(episode, "vlm", "DetectTarget", *episode.services().vlm,
+                                   &v1::VlmService::StubInterface::DetectTarget, request, &response,
+                                   episode.services().vlm_timeout));
+      episode.RecordVlmCall(response.call());
+      return response;
+    };
+  }
+
+  // The images the detector reads, rendered with every step.
+  void AddDetectorModalities() {
+    for (const v1::Modality m : detector_->Modalities()) {
+      if (std::find(observe_.modalities().begin(), observe_.modalities().end(), m) == observe_.modalities().end()) {
+        observe_.add_modalities(m);
+      }
+      if (m == v1::MODALITY_RGB) observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
+    }
   }
 
   absl::Status OpenMap(EpisodeContext& episode) {
@@ -259,6 +294,8 @@ class ObjectSearchPolicy final : public Policy {
     }
     v1::CameraFrame depth_only = *frame;
     depth_only.clear_rgb();
+    depth_only.clear_semantic();  // the detector's
+    depth_only.clear_instance();
     const double voxel_m = agent_.exploration().map().has_resolution_m() ? agent_.exploration().map().resolution_m() : 0.05;
     DecimateDepth(DepthStride(frame->intrinsics(), voxel_m, camera_.max_depth_m() > 0 ? camera_.max_depth_m() : 5.0),
                   &depth_only);
@@ -270,7 +307,7 @@ class ObjectSearchPolicy final : public Policy {
     for (const v1::VisibleInstance& v : truth.visible()) {
       if (detector_->Detectable(v)) episode.result()->mutable_metrics()->set_target_seen(true);
     }
-    const std::vector<TargetDetection> detections = detector_->Detect(truth);
+    SITENAV_ASSIGN_OR_RETURN(const std::vector<TargetDetection> detections, detector_->Detect(*frame, truth));
     episode.pending_step()->set_target_detected(!detections.empty());
     for (const TargetDetection& d : detections) {
       // Goal navigation (seed 001 3.2.2): lock on the largest detection; refresh it when seen again. A
@@ -301,15 +338,28 @@ class ObjectSearchPolicy final : public Policy {
     }
     // Provisional failure mode, kept right if the step budget ends the episode before the next step.
     episode.result()->set_failure_mode(ProvisionalFailure(episode));
-    // Last, and in the background: the next step's simulator call runs while the mapping integrates
-    // (the value layers above read the frame only, not the occupancy). Every later mapping call waits.
+    // Last, and in the background: the next step's simulator call runs while the mapping takes the frame's
+    // value updates, then integrates it (the value layers read the frame only, not the occupancy). Every
+    // later mapping call waits.
     auto pending = std::make_shared<PendingIntegration>();
+    pending->value_updates = std::move(value_updates_);
+    value_updates_.clear();
+    for (size_t i = 0; i < pending->value_updates.size(); ++i) {
+      pending->value_contexts.push_back(std::make_unique<grpc::ClientContext>());
+      episode.Prepare(*pending->value_contexts.back(), episode.services().call_timeout);
+    }
     pending->request.set_session_id(map_id_);
     *pending->request.mutable_frame() = std::move(depth_only);
     pending->request.set_floor_z_m(FloorZ(episode));
     pending->request.set_episode_time_s(observation.sim_time_s());
     episode.Prepare(pending->context, episode.services().call_timeout);
     integration_ = std::async(std::launch::async, [pending, mapping = episode.services().mapping] {
+      for (size_t i = 0; i < pending->value_updates.size(); ++i) {
+        v1::UpdateValueMapResponse response;
+        pending->status = mapping->UpdateValueMap(pending->value_contexts[i].get(), pending->value_updates[i], &response);
+        if (!pending->status.ok()) return pending;
+      }
+      pending->what = "IntegrateDepth";
       pending->status = mapping->IntegrateDepth(&pending->context, pending->request, &pending->response);
       return pending;
     });
@@ -317,17 +367,20 @@ class ObjectSearchPolicy final : public Policy {
   }
 
   struct PendingIntegration {
+    std::vector<v1::UpdateValueMapRequest> value_updates;
+    std::vector<std::unique_ptr<grpc::ClientContext>> value_contexts;
     grpc::ClientContext context;
     v1::IntegrateDepthRequest request;
     v1::IntegrateDepthResponse response;
+    const char* what = "UpdateValueMap";  // the call that set `status`
     grpc::Status status;
   };
 
-  // Waits for the last frame's integration; its failure is the episode's error.
+  // Waits for the last frame's value updates and integration; a failure is the episode's error.
   absl::Status AwaitIntegration(EpisodeContext& episode) {
     if (!integration_.valid()) return absl::OkStatus();
     const std::shared_ptr<PendingIntegration> done = integration_.get();
-    if (!done->status.ok()) return episode.CallFailed("mapping", "IntegrateDepth", done->status);
+    if (!done->status.ok()) return episode.CallFailed("mapping", done->what, done->status);
     return absl::OkStatus();
   }
 
@@ -372,16 +425,17 @@ class ObjectSearchPolicy final : public Policy {
       use_vlm_ = false;
       observe_.clear_modalities();
       observe_.add_modalities(v1::MODALITY_DEPTH);
+      AddDetectorModalities();
     } else if (response.call().outcome() != v1::VLM_OUTCOME_FALLBACK) {
       return std::clamp(response.score(), 0.0, 1.0);
     }
     return SemanticRelevance(truth, target_, object_categories_, pixels);
   }
 
-  // `pixels`: the intrinsics of the full frame the object's box was found in.
+  // Queues one value update of the frame, sent with its integration. `pixels`: the intrinsics of the full
+  // frame the object's box was found in.
   absl::Status UpdateValue(EpisodeContext& episode, const v1::CameraFrame& frame, const v1::CameraIntrinsics& pixels,
                            v1::ValueLayer layer, double score, const v1::VisibleInstance* object) {
-    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::UpdateValueMapRequest request;
     request.set_session_id(map_id_);
     request.set_layer(layer);
@@ -398,9 +452,8 @@ class ObjectSearchPolicy final : public Policy {
       request.set_object_azimuth_rad(-0.5 * (left + right));
       request.set_object_sector_rad(std::max(0.0, right - left));
     }
-    v1::UpdateValueMapResponse response;
-    return Call(episode, "mapping", "UpdateValueMap", *episode.services().mapping,
-                &v1::MappingService::StubInterface::UpdateValueMap, request, &response, episode.services().call_timeout);
+    value_updates_.push_back(std::move(request));
+    return absl::OkStatus();
   }
 
   // ---------------------------------------------------------------------------------------------------
@@ -456,13 +509,26 @@ class ObjectSearchPolicy final : public Policy {
     return std::vector<Eigen::Vector3d>{};
   }
 
-  v1::Action Follow(const EpisodeContext& episode, const std::vector<Eigen::Vector3d>& path) const {
+  v1::Action Follow(const EpisodeContext& episode, const std::vector<Eigen::Vector3d>& path) {
     ExpertParams params;
     const double step_m = episode.profile().action_space().forward_step_m();
     params.point_spacing_m = step_m > 0 ? step_m : 0.25;
-    const DiscreteAction a = ExpertAction(path, Here(episode), Heading(episode.state().pose()), params);
+    const Eigen::Vector3d here = Here(episode);
+    const double heading = Heading(episode.state().pose());
+    DiscreteAction a = ExpertAction(path, here, heading, params);
     // The rule never stops on a non-empty path; an empty one means we are there.
-    return a == DiscreteAction::kStop ? v1::ACTION_TURN_LEFT : ToAction(a);
+    if (a == DiscreteAction::kStop) a = DiscreteAction::kTurnLeft;
+    // A forward step the body cannot take (the navmesh grazes clutter) is turned away from, as the
+    // expert does.
+    double bearing = 0.0;
+    if (path.size() >= 2) {
+      const Eigen::Vector2d d = (path[1] - here).head<2>().norm() > 1e-3 ? (path[1] - here).head<2>() : (path.back() - here).head<2>();
+      bearing = std::remainder(std::atan2(d.y(), d.x()) - heading, 2 * kPi);
+    }
+    const uint32_t collisions = episode.state().collision_count();
+    if (const std::optional<DiscreteAction> r = recovery_.Override(here, collisions, bearing, params.point_spacing_m)) a = *r;
+    recovery_.Took(a, here, collisions);
+    return ToAction(a);
   }
 
   absl::StatusOr<v1::Action> Explore(EpisodeContext& episode) {
@@ -652,18 +718,21 @@ class ObjectSearchPolicy final : public Policy {
   v1::CameraSpec camera_;
   v1::ObservationSpec observe_;
   bool use_vlm_ = false;
-  std::optional<SimulatedDetector> detector_;
+  std::unique_ptr<TargetDetector> detector_;
   uint32_t turns_left_ = 0;
   // The detection being approached and its estimated position.
   std::optional<TargetDetection> locked_;
   Eigen::Vector3d goal_ = Eigen::Vector3d::Zero();
   uint32_t approach_steps_ = 0;
   std::optional<Waypoint> waypoint_;
+  CollisionRecovery recovery_;  // of the motion towards waypoints
   // Steps since the frontiers were last computed, and how many there were.
   uint32_t since_frontiers_ = 0;
   uint32_t frontier_count_ = 0;
   // The last frame's IntegrateDepth, running while the policy goes on.
   std::future<std::shared_ptr<PendingIntegration>> integration_;
+  // This frame's value updates, not sent yet (they go with its integration).
+  std::vector<v1::UpdateValueMapRequest> value_updates_;
   std::vector<Eigen::Vector3d> visited_;
   // Interactive: closed openable instances, and those seen with their estimated positions.
   std::set<uint32_t> closed_;
@@ -693,7 +762,8 @@ double SemanticRelevance(const v1::FrameGroundTruth& frame, const std::string& t
 }
 
 absl::StatusOr<std::unique_ptr<Policy>> MakeObjectSearchPolicy(const v1::AgentSpec& agent, v1::TaskKind task) {
-  if (agent.kind() != v1::AGENT_KIND_FRONTIER && agent.kind() != v1::AGENT_KIND_VALUE_MAP) {
+  if (agent.kind() != v1::AGENT_KIND_FRONTIER && agent.kind() != v1::AGENT_KIND_VALUE_MAP &&
+      agent.kind() != v1::AGENT_KIND_VLM) {
     return absl::InvalidArgumentError(
         absl::StrCat("agent.kind: ", v1::AgentKind_Name(agent.kind()), " is not an object-search agent"));
   }
@@ -702,10 +772,15 @@ absl::StatusOr<std::unique_ptr<Policy>> MakeObjectSearchPolicy(const v1::AgentSp
                                                    v1::TaskKind_Name(task), " episodes"));
   }
   SITENAV_RETURN_IF_ERROR(ValidateDetectorConfig(agent.detector()));
-  if (agent.kind() == v1::AGENT_KIND_VALUE_MAP &&
-      agent.exploration().value_source() == v1::FRONTIER_VALUE_SOURCE_NONE) {
+  if (agent.kind() != v1::AGENT_KIND_FRONTIER && agent.exploration().value_source() == v1::FRONTIER_VALUE_SOURCE_NONE) {
     return absl::InvalidArgumentError(
         "agent.exploration.value_source: NONE leaves the value-map agent without values (use AGENT_KIND_FRONTIER)");
+  }
+  if (agent.kind() == v1::AGENT_KIND_VLM && agent.detector().kind() == v1::DETECTOR_KIND_UNSPECIFIED) {
+    // The VLM agent: the value-map search with the VLM as its detector too.
+    v1::AgentSpec vlm = agent;
+    vlm.mutable_detector()->set_kind(v1::DETECTOR_KIND_VLM);
+    return std::make_unique<ObjectSearchPolicy>(vlm, task);
   }
   return std::make_unique<ObjectSearchPolicy>(agent, task);
 }

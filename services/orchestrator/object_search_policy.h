@@ -3,11 +3,13 @@
 //   AGENT_KIND_FRONTIER   greedy: the nearest frontier (seed 001's P1), no semantics;
 //   AGENT_KIND_VALUE_MAP  the frontier with the highest value in the semantic value map (VLFM; seed 001
 //                         P2/P3 by detector quality), and on interactive search VLION's integrated map,
-//                         which also ranks the closed doors and containers seen as places to OPEN.
+//                         which also ranks the closed doors and containers seen as places to OPEN;
+//   AGENT_KIND_VLM        the value-map agent with the VLM proxy as its detector (DETECTOR_KIND_VLM
+//                         unless agent.detector.kind says otherwise) and for relevance.
 //
 // Both turn 360 degrees first (unless exploration.skip_initial_turn), keep one mapping session per
 // episode (IntegrateDepth of every frame with its camera pose and intrinsics; deleted at the end), run the
-// simulated detector (detector.h, agent.detector) on every frame, and once it reports the target go to
+// detector (detector.h, agent.detector: simulated or the VLM's DetectTarget) on every frame, and once it reports the target go to
 // the detected instance (its box centre at its nearest depth) and STOP there. Relevance per frame comes
 // from VlmService.ScoreRelevance when the VLM proxy has an image-text model, else from SemanticRelevance.
 //

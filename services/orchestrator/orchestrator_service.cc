@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <set>
 
@@ -29,6 +30,7 @@
 #include "services/orchestrator/episode_generator.h"
 #include "services/orchestrator/episode_runner.h"
 #include "services/orchestrator/episode_set.h"
+#include "services/orchestrator/policy.h"
 #include "services/orchestrator/top_down_map.h"
 
 ABSL_FLAG(int, max_parallel_episodes, 2, "Episodes the orchestrator runs at once (worker threads)");
@@ -46,6 +48,8 @@ namespace {
 constexpr char kPeerNames[][8] = {"bim", "planner", "sim", "mapping", "vlm", "trigger"};
 constexpr size_t kMaxIdLength = 128;
 constexpr char kMapsFile[] = "maps.binpb";
+constexpr char kRecordingFolder[] = "recording";
+constexpr char kDatasetsFolder[] = "datasets";
 
 double UnixNow() { return absl::ToDoubleSeconds(absl::Now() - absl::UnixEpoch()); }
 
@@ -212,9 +216,11 @@ constexpr uint32_t kMaxBenchmarkRuns = 100000;
 bool BenchmarkFinished(v1::BenchmarkState s) { return s == v1::BENCHMARK_STATE_COMPLETED || s == v1::BENCHMARK_STATE_CANCELLED; }
 
 // The runs of `spec` over `set`: the selected episodes (task filter, shard, max_episodes), each once per
-// agent, episode-major so that a partial benchmark covers every agent.
+// agent that runs its task (MakePolicy decides; the other pairs go to `skipped`), episode-major so that a
+// partial benchmark covers every agent. An agent that runs no selected episode is INVALID_ARGUMENT.
 absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> BenchmarkRequests(const v1::BenchmarkSpec& spec,
-                                                                        const v1::EpisodeSet& set) {
+                                                                        const v1::EpisodeSet& set,
+                                                                        std::vector<v1::SkippedRuns>* skipped) {
   std::vector<const v1::EpisodeSpec*> selected;
   for (int i = 0; i < set.episodes_size(); ++i) {
     const v1::EpisodeSpec& episode = set.episodes(i);
@@ -232,9 +238,31 @@ absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> BenchmarkRequests(const v1
   if (sharded.size() * spec.agents_size() > kMaxBenchmarkRuns) {
     return absl::InvalidArgumentError(absl::StrCat("spec: more than ", kMaxBenchmarkRuns, " runs"));
   }
+  // Whether agent i runs a task (nullopt) or not (why): MakePolicy opens no connection, so asking is cheap.
+  std::map<std::pair<int, v1::TaskKind>, std::optional<v1::SkippedRuns>> refused;
+  std::vector<uint32_t> runs_of(spec.agents_size(), 0);
+  auto refuses = [&](int i, v1::TaskKind task) -> v1::SkippedRuns* {
+    auto [it, added] = refused.try_emplace(std::make_pair(i, task));
+    if (added) {
+      absl::StatusOr<std::unique_ptr<Policy>> policy = MakePolicy(spec.agents(i), task);
+      if (!policy.ok()) {
+        v1::SkippedRuns& entry = it->second.emplace();
+        entry.set_agent_name(AgentLabel(spec.agents(i)));
+        entry.set_task(task);
+        entry.set_reason(std::string(policy.status().message()));
+      }
+    }
+    return it->second ? &*it->second : nullptr;
+  };
   std::vector<v1::CreateEpisodeRequest> requests;
   for (const v1::EpisodeSpec* episode : sharded) {
-    for (const v1::AgentSpec& agent : spec.agents()) {
+    for (int i = 0; i < spec.agents_size(); ++i) {
+      const v1::AgentSpec& agent = spec.agents(i);
+      if (v1::SkippedRuns* skip = refuses(i, episode->task())) {
+        skip->set_count(skip->count() + 1);
+        continue;
+      }
+      ++runs_of[i];
       v1::CreateEpisodeRequest request;
       *request.mutable_spec() = *episode;
       *request.mutable_agent() = agent;
@@ -245,6 +273,19 @@ absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> BenchmarkRequests(const v1
       }
       requests.push_back(std::move(request));
     }
+  }
+  for (int i = 0; i < spec.agents_size(); ++i) {
+    if (runs_of[i] > 0) continue;
+    std::string why;
+    for (const auto& [key, entry] : refused) {
+      if (key.first == i && entry) absl::StrAppend(&why, why.empty() ? "" : "; ", entry->reason());
+    }
+    return absl::InvalidArgumentError(absl::StrCat("spec.agents[", i, "]: '", AgentLabel(spec.agents(i)),
+                                                   "' runs no selected episode (", why, ")"));
+  }
+  skipped->clear();
+  for (auto& [key, entry] : refused) {
+    if (entry) skipped->push_back(std::move(*entry));
   }
   return requests;
 }
@@ -679,7 +720,14 @@ void OrchestratorServiceImpl::RunEpisode(const std::shared_ptr<Entry>& entry) {
           Publish(*entry, std::move(event));
         },
         &entry->cancel);
+    if (episode.options().record_dataset()) {
+      runner.SetRecordingFolder(store_->Folder(episode.episode_id()) / kRecordingFolder);
+    }
     result = runner.Run();
+    if (runner.recorded_frames() > 0) {
+      result.mutable_artifacts()->set_recording_path(
+          absl::StrCat(EpisodeStore::RelativeFolder(episode.episode_id()), "/", kRecordingFolder));
+    }
     state = runner.outcome();
     why = state == v1::EPISODE_STATE_FAILED ? result.error().message() : "ran to its end";
     if (state == v1::EPISODE_STATE_CANCELLED) {
@@ -1203,7 +1251,8 @@ grpc::Status OrchestratorServiceImpl::CreateBenchmark(grpc::ServerContext*, cons
   if (!set.ok()) {
     return ToGrpcStatus(absl::Status(set.status().code(), absl::StrCat("spec.", set.status().message())));
   }
-  absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> requests = BenchmarkRequests(request->spec(), *set);
+  std::vector<v1::SkippedRuns> skipped;
+  absl::StatusOr<std::vector<v1::CreateEpisodeRequest>> requests = BenchmarkRequests(request->spec(), *set, &skipped);
   if (!requests.ok()) return ToGrpcStatus(requests.status());
   std::lock_guard<std::mutex> lock(mutex_);
   if (stopping_) return ToGrpcStatus(absl::UnavailableError("the orchestrator is shutting down"));
@@ -1230,12 +1279,17 @@ grpc::Status OrchestratorServiceImpl::CreateBenchmark(grpc::ServerContext*, cons
   run->benchmark.mutable_progress()->set_total(static_cast<uint32_t>(requests->size()));
   run->benchmark.mutable_progress()->set_queued(static_cast<uint32_t>(requests->size()));
   run->benchmark.mutable_progress()->set_eta_s(-1);
+  for (v1::SkippedRuns& entry : skipped) {
+    run->benchmark.set_skipped_run_count(run->benchmark.skipped_run_count() + entry.count());
+    *run->benchmark.add_skipped_runs() = std::move(entry);
+  }
   run->pending.assign(std::make_move_iterator(requests->begin()), std::make_move_iterator(requests->end()));
   SaveBenchmark(*run);
   benchmarks_[id] = run;
   drivers_.emplace_back([this, run] { DriveBenchmark(run); });
   *response->mutable_benchmark() = run->benchmark;
-  log::Info("benchmark created", {{"benchmark_id", id}, {"runs", requests->size()}});
+  log::Info("benchmark created", {{"benchmark_id", id}, {"runs", requests->size()},
+                                  {"skipped", run->benchmark.skipped_run_count()}});
   return grpc::Status::OK;
 }
 
@@ -1369,6 +1423,89 @@ grpc::Status OrchestratorServiceImpl::GetBenchmarkReport(grpc::ServerContext*, c
     if (!plots.ok()) return ToGrpcStatus(plots.status());
     for (v1::ReportPlot& plot : *plots) *response->add_plots() = std::move(plot);
   }
+  return grpc::Status::OK;
+}
+
+grpc::Status OrchestratorServiceImpl::ExportDataset(grpc::ServerContext*, const v1::ExportDatasetRequest* request,
+                                                    v1::ExportDatasetResponse* response) {
+  if (!open_) return ToGrpcStatus(absl::UnavailableError("the episode store is not open yet"));
+  if (absl::Status s = CheckId(request->dataset_id(), "dataset_id"); !s.ok()) return ToGrpcStatus(s);
+  if (request->episode_ids().empty() && request->benchmark_id().empty()) {
+    return ToGrpcStatus(absl::InvalidArgumentError("episode_ids: give episodes or a benchmark_id"));
+  }
+  std::vector<std::shared_ptr<Entry>> chosen;
+  std::set<std::string> seen;
+  for (int i = 0; i < request->episode_ids_size(); ++i) {
+    const std::string& id = request->episode_ids(i);
+    const std::string field = absl::StrCat("episode_ids[", i, "]");
+    if (absl::Status s = CheckId(id, field); !s.ok()) return ToGrpcStatus(s);
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = entries_.find(id);
+    if (it == entries_.end()) return ToGrpcStatus(absl::NotFoundError(absl::StrCat(field, ": no episode '", id, "'")));
+    if (seen.insert(id).second) chosen.push_back(it->second);
+  }
+  if (!request->benchmark_id().empty()) {
+    absl::StatusOr<std::shared_ptr<BenchmarkRun>> run = FindBenchmark(request->benchmark_id());
+    if (!run.ok()) return ToGrpcStatus(run.status());
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, entry] : entries_) {
+      std::lock_guard<std::mutex> entry_lock(entry->mutex);
+      if (entry->episode.benchmark_id() == request->benchmark_id() && seen.insert(id).second) chosen.push_back(entry);
+    }
+  }
+  // Recorded, finished and (unless asked otherwise) successful episodes; their recordings are already in
+  // seed 004's layout and are linked (or copied) into a fresh folder that then replaces the dataset's.
+  std::vector<std::pair<std::string, std::filesystem::path>> sources;
+  uint32_t skipped = 0;
+  for (const auto& entry : chosen) {
+    std::lock_guard<std::mutex> lock(entry->mutex);
+    const v1::Episode& e = entry->episode;
+    const bool recorded = Finished(e.state()) && !e.result().artifacts().recording_path().empty();
+    const bool wanted = request->include_unsuccessful() ||
+                        (e.state() == v1::EPISODE_STATE_COMPLETED && e.result().metrics().success());
+    if (!recorded || !wanted) {
+      ++skipped;
+      continue;
+    }
+    sources.emplace_back(e.episode_id(), options_.data_dir / e.result().artifacts().recording_path());
+  }
+  namespace fs = std::filesystem;
+  std::lock_guard<std::mutex> export_lock(export_mutex_);
+  const fs::path datasets = options_.data_dir / kDatasetsFolder;
+  const fs::path target = datasets / request->dataset_id();
+  const fs::path staging = datasets / (".staging-" + request->dataset_id());
+  std::error_code error;
+  fs::remove_all(staging, error);
+  fs::create_directories(staging, error);
+  if (error) return ToGrpcStatus(absl::InternalError(absl::StrCat("cannot create ", staging.string(), ": ", error.message())));
+  uint64_t frames = 0;
+  for (const auto& [id, source] : sources) {
+    absl::StatusOr<std::string> actions = ReadFile(source / "actions.txt");
+    if (!actions.ok()) {  // a recording cut short (the process stopped) has no actions.txt
+      ++skipped;
+      continue;
+    }
+    fs::copy(source, staging / id, fs::copy_options::recursive | fs::copy_options::create_hard_links, error);
+    if (error) {
+      error.clear();
+      fs::remove_all(staging / id, error);
+      fs::copy(source, staging / id, fs::copy_options::recursive, error);
+    }
+    if (error) {
+      fs::remove_all(staging, error);
+      return ToGrpcStatus(absl::InternalError(absl::StrCat("cannot copy the recording of ", id, ": ", error.message())));
+    }
+    frames += std::count(actions->begin(), actions->end(), '\n');
+    response->set_episode_count(response->episode_count() + 1);
+  }
+  fs::remove_all(target, error);
+  fs::rename(staging, target, error);
+  if (error) return ToGrpcStatus(absl::InternalError(absl::StrCat("cannot write ", target.string(), ": ", error.message())));
+  response->set_path(absl::StrCat(kDatasetsFolder, "/", request->dataset_id()));
+  response->set_frame_count(frames);
+  response->set_skipped_count(skipped);
+  log::Info("dataset exported", {{"dataset_id", request->dataset_id()}, {"episodes", response->episode_count()},
+                                 {"frames", frames}, {"skipped", skipped}});
   return grpc::Status::OK;
 }
 

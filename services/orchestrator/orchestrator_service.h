@@ -20,6 +20,9 @@
 // benchmark record (benchmarks/<id>.binpb) is rewritten atomically as runs finish. A benchmark a previous
 // process left RUNNING is CANCELLED at start-up (its runs keep their records). Reports are computed by
 // benchmark_report.h over the benchmark's finished episodes.
+// Datasets: episodes run with RunOptions.record_dataset keep their frames and actions in
+// episodes/<id>/recording/ (seed 004's layout); ExportDataset links the chosen ones into
+// datasets/<dataset_id>/<episode_id>/, replacing the folder as a whole.
 // Until Open() succeeds every RPC answers UNAVAILABLE.
 // Thread-safe.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_ORCHESTRATOR_SERVICE_H_
@@ -123,6 +126,8 @@ class OrchestratorServiceImpl final : public v1::OrchestratorService::Service {
                                v1::CancelBenchmarkResponse* response) override;
   grpc::Status GetBenchmarkReport(grpc::ServerContext* context, const v1::GetBenchmarkReportRequest* request,
                                   v1::GetBenchmarkReportResponse* response) override;
+  grpc::Status ExportDataset(grpc::ServerContext* context, const v1::ExportDatasetRequest* request,
+                             v1::ExportDatasetResponse* response) override;
 
  private:
   struct Entry;
@@ -170,6 +175,7 @@ class OrchestratorServiceImpl final : public v1::OrchestratorService::Service {
   std::vector<std::thread> workers_;
   std::map<std::string, std::shared_ptr<BenchmarkRun>> benchmarks_;  // guarded by mutex_
   std::vector<std::thread> drivers_;                                  // guarded by mutex_
+  std::mutex export_mutex_;  // one ExportDataset writes the datasets folder at a time
 };
 
 }  // namespace sitenav::orchestrator

@@ -2,12 +2,15 @@
 // sample building: an expert inspection H105 -> H205 to COMPLETED with gap-free, replayable events, its
 // steps, record and maps; cancelling running and queued episodes; validation errors naming the field;
 // idempotent creation; records surviving a restart of the service and in-flight ones reported FAILED
-// (restarted); a simulator killed mid-episode ends it FAILED naming "sim", and the next one succeeds.
+// (restarted); a simulator killed mid-episode ends it FAILED naming "sim", and the next one succeeds; an
+// episode recorded with record_dataset exported by ExportDataset in seed 004's layout.
 #include "services/orchestrator/orchestrator_service.h"
 
+#include <algorithm>
 #include <csignal>
 #include <filesystem>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/bim_client.h"
 #include "common/client.h"
@@ -411,6 +414,88 @@ TEST_F(OrchestratorServiceTest, RecordsSurviveRestartsAndInFlightEpisodesAreRepo
   EXPECT_EQ(response.episodes_size(), 2);
   EXPECT_EQ(response.episodes(0).episode_id(), "cut") << "newest first";
   EXPECT_FALSE(response.next_page_token().empty());
+}
+
+TEST_F(OrchestratorServiceTest, RecordedEpisodeExportsAsASeed004Dataset) {
+  StartService(/*max_parallel=*/1);
+  v1::CreateEpisodeRequest recorded = PointGoal("rec");
+  recorded.mutable_options()->set_record_dataset(true);
+  recorded.mutable_options()->set_skip_top_down_map(true);
+  ASSERT_TRUE(Create(recorded).ok());
+  ASSERT_TRUE(Create(PointGoal("never-ran")).ok());
+  EXPECT_EQ(Cancel("never-ran").state(), v1::EPISODE_STATE_CANCELLED);
+  const auto events = Watch("rec");
+  ASSERT_TRUE(events.back().has_finished());
+  const v1::EpisodeResult& result = events.back().finished();
+  ASSERT_TRUE(result.metrics().success()) << result.error().message();
+  EXPECT_EQ(result.artifacts().recording_path(), "episodes/rec/recording");
+
+  auto export_dataset = [&](const v1::ExportDatasetRequest& request, v1::ExportDatasetResponse* response) {
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(30));
+    return stub_->ExportDataset(&context, request, response);
+  };
+  struct Case {
+    std::function<void(v1::ExportDatasetRequest&)> mutate;
+    grpc::StatusCode code;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {[](auto& r) { r.set_dataset_id("bad id!"); }, grpc::StatusCode::INVALID_ARGUMENT, "dataset_id"},
+      {[](auto& r) { r.clear_episode_ids(); }, grpc::StatusCode::INVALID_ARGUMENT, "episode_ids"},
+      {[](auto& r) { r.add_episode_ids("nobody"); }, grpc::StatusCode::NOT_FOUND, "episode_ids[2]"},
+      {[](auto& r) { r.set_benchmark_id("nope"); }, grpc::StatusCode::NOT_FOUND, "benchmark_id"},
+  };
+  v1::ExportDatasetRequest request;
+  request.set_dataset_id("ds1");
+  request.add_episode_ids("rec");
+  request.add_episode_ids("never-ran");
+  for (const Case& c : cases) {
+    v1::ExportDatasetRequest bad = request;
+    c.mutate(bad);
+    v1::ExportDatasetResponse response;
+    const grpc::Status status = export_dataset(bad, &response);
+    EXPECT_EQ(status.error_code(), c.code) << c.field << ": " << status.error_message();
+    EXPECT_NE(status.error_message().find(c.field), std::string::npos) << c.field << ": " << status.error_message();
+  }
+
+  for (int repeat = 0; repeat < 2; ++repeat) {  // a repeat rewrites the same folder
+    v1::ExportDatasetResponse response;
+    const grpc::Status status = export_dataset(request, &response);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(response.path(), "datasets/ds1");
+    EXPECT_EQ(response.episode_count(), 1u);
+    EXPECT_EQ(response.skipped_count(), 1u) << "never-ran was not recorded";
+    EXPECT_EQ(response.frame_count(), result.metrics().steps());
+  }
+  const fs::path ep = data_dir_ / "datasets" / "ds1" / "rec";
+  auto instruction = ReadFile(ep / "instruction.txt");
+  ASSERT_TRUE(instruction.ok()) << instruction.status();
+  EXPECT_EQ(instruction->rfind("go to the point (9.00, 7.50,", 0), 0u) << *instruction;
+  auto actions = ReadFile(ep / "actions.txt");
+  ASSERT_TRUE(actions.ok()) << actions.status();
+  const size_t lines = std::count(actions->begin(), actions->end(), '\n');
+  EXPECT_EQ(lines, result.metrics().steps());
+  EXPECT_EQ(actions->substr(actions->size() - 5), "Stop\n");
+  size_t rgbs = 0, depths = 0;
+  for (const auto& entry : fs::directory_iterator(ep / "rgbs")) rgbs += entry.is_regular_file();
+  for (const auto& entry : fs::directory_iterator(ep / "depths")) depths += entry.is_regular_file();
+  EXPECT_EQ(rgbs, lines);
+  EXPECT_EQ(depths, lines);
+  v1::Image png;
+  png.set_encoding(v1::IMAGE_ENCODING_PNG);
+  png.set_data(*ReadFile(ep / "rgbs" / "rgb_0.png"));
+  auto rgb = ImageToMat(png);
+  ASSERT_TRUE(rgb.ok()) << rgb.status();
+  EXPECT_EQ(rgb->type(), CV_8UC3);
+  auto npy = ReadFile(ep / "depths" / "depth_0.npy");
+  ASSERT_TRUE(npy.ok()) << npy.status();
+  ASSERT_EQ(npy->substr(0, 8), std::string("\x93NUMPY\x01\x00", 8));
+  const size_t header_len = static_cast<unsigned char>((*npy)[8]) | (static_cast<unsigned char>((*npy)[9]) << 8);
+  const std::string header = npy->substr(10, header_len);
+  EXPECT_NE(header.find("'descr': '<f4'"), std::string::npos) << header;
+  EXPECT_NE(header.find(absl::StrCat("'shape': (", rgb->rows, ", ", rgb->cols, ")")), std::string::npos) << header;
+  EXPECT_EQ(npy->size(), 10 + header_len + 4 * static_cast<size_t>(rgb->rows) * rgb->cols);
 }
 
 TEST_F(OrchestratorServiceTest, KilledSimulatorFailsTheEpisodeAndTheNextSucceeds) {

@@ -11,10 +11,23 @@ namespace sitenav::orchestrator {
 absl::StatusOr<std::unique_ptr<Policy>> MakePolicy(const v1::AgentSpec& agent, v1::TaskKind task) {
   switch (agent.kind()) {
     case v1::AGENT_KIND_EXPERT:
-      if (task == v1::TASK_KIND_LAND_AIR_POINT_GOAL) return std::make_unique<LandAirPolicy>(agent);
+      // Privileged: the navmesh path, and on land-air the simulator's soft flags instead of the VLM.
+      if (task == v1::TASK_KIND_LAND_AIR_POINT_GOAL) {
+        return std::make_unique<LandAirPolicy>(agent, TraversabilitySource::kGroundTruth);
+      }
       return std::make_unique<ExpertPolicy>(agent.expert());
     case v1::AGENT_KIND_VLM:
-      if (task == v1::TASK_KIND_INSPECTION_ROUTE) return std::make_unique<VlmPolicy>(agent.vlm());
+      switch (task) {
+        case v1::TASK_KIND_INSPECTION_ROUTE:
+          return std::make_unique<VlmPolicy>(agent.vlm());
+        case v1::TASK_KIND_LAND_AIR_POINT_GOAL:
+          return std::make_unique<LandAirPolicy>(agent, TraversabilitySource::kVlm);
+        case v1::TASK_KIND_OBJECT_NAV:
+        case v1::TASK_KIND_INTERACTIVE_OBJECT_NAV:
+          return MakeObjectSearchPolicy(agent, task);
+        default:
+          break;
+      }
       break;
     case v1::AGENT_KIND_FRONTIER:
     case v1::AGENT_KIND_VALUE_MAP:

@@ -23,6 +23,11 @@ class Policy {
 };
 
 // The policy of `agent` for `task`; INVALID_ARGUMENT naming agent.kind when the pair is not supported.
+//   expert     inspection and ObjectNav: the navmesh path (expert_policy.h); land-air: LandAirPolicy with
+//              the simulator's ground truth of soft obstacles (no VLM);
+//   vlm        inspection: VlmPolicy (seed 000); ObjectNav: the value-map search with the VLM detector and
+//              relevance (object_search_policy.h); land-air: LandAirPolicy with the trigger's VLM verdict;
+//   frontier, value_map   ObjectNav and interactive ObjectNav (object_search_policy.h).
 absl::StatusOr<std::unique_ptr<Policy>> MakePolicy(const v1::AgentSpec& agent, v1::TaskKind task);
 
 }  // namespace sitenav::orchestrator

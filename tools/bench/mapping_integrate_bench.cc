@@ -9,7 +9,9 @@
 // CPU time (the one-core figure on a shared machine) and the wall clock. Medians over frames, then the
 // median of --runs runs. The last column is the share of cells the two maps classify alike.
 //
-//   build/bin/mapping_integrate_bench [--runs=N] [--poses=N] [--resolution=M]   (defaults 5, 6, 0.05)
+// --stride=3 maps every third pixel of every third row, as the object-search agent does at 5 cm.
+//
+//   build/bin/mapping_integrate_bench [--runs=N] [--poses=N] [--resolution=M] [--stride=N]   (defaults 5, 6, 0.05, 1)
 #include <time.h>
 
 #include <algorithm>
@@ -47,6 +49,26 @@ double Median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
+// Every `stride`-th pixel of each `stride`-th row, intrinsics scaled to match (the object-search agent's
+// decimation, services/orchestrator/object_search_policy.cc).
+sitenav::mapping::testing::DepthFrame Decimated(const sitenav::mapping::testing::DepthFrame& frame, int stride) {
+  if (stride <= 1) return frame;
+  sitenav::mapping::testing::DepthFrame out = frame;
+  const int w = frame.intrinsics.width_px, h = frame.intrinsics.height_px;
+  const int w2 = (w + stride - 1) / stride, h2 = (h + stride - 1) / stride;
+  out.depth_m.assign(static_cast<size_t>(w2) * h2, 0.0f);
+  for (int r = 0; r < h2; ++r) {
+    for (int c = 0; c < w2; ++c) out.depth_m[static_cast<size_t>(r) * w2 + c] = frame.depth_m[size_t(r) * stride * w + c * stride];
+  }
+  out.intrinsics.width_px = w2;
+  out.intrinsics.height_px = h2;
+  out.intrinsics.fx_px /= stride;
+  out.intrinsics.fy_px /= stride;
+  out.intrinsics.cx_px /= stride;
+  out.intrinsics.cy_px /= stride;
+  return out;
+}
+
 struct Timing {
   std::vector<double> cpu_ms, wall_ms;
 };
@@ -54,17 +76,19 @@ struct Timing {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int runs = 5, poses = 6;
+  int runs = 5, poses = 6, stride = 1;
   double resolution = 0.05;
   for (int i = 1; i < argc; ++i) {
     if (std::strncmp(argv[i], "--runs=", 7) == 0) {
       runs = std::max(1, std::atoi(argv[i] + 7));
     } else if (std::strncmp(argv[i], "--poses=", 8) == 0) {
       poses = std::max(1, std::atoi(argv[i] + 8));
+    } else if (std::strncmp(argv[i], "--stride=", 9) == 0) {
+      stride = std::clamp(std::atoi(argv[i] + 9), 1, 16);
     } else if (std::strncmp(argv[i], "--resolution=", 13) == 0) {
       resolution = std::clamp(std::atof(argv[i] + 13), 0.01, 1.0);
     } else {
-      std::fprintf(stderr, "usage: %s [--runs=N] [--poses=N] [--resolution=M]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--runs=N] [--poses=N] [--resolution=M] [--stride=N]\n", argv[0]);
       return 2;
     }
   }
@@ -82,14 +106,15 @@ int main(int argc, char** argv) {
     for (double turn : {0.0, 1.047, -1.047}) {
       Eigen::Isometry3d pose = view;
       pose.linear() = Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()) * view.linear();
-      scans.push_back(sitenav::mapping::testing::RenderDepth(world->mesh, pose, 640, 480, 79.0 * M_PI / 180.0)
-                          .ToScan(filter));
+      scans.push_back(
+          Decimated(sitenav::mapping::testing::RenderDepth(world->mesh, pose, 640, 480, 79.0 * M_PI / 180.0), stride)
+              .ToScan(filter));
       points += scans.back().points.size();
     }
   }
-  std::printf("%zu frames 640x480 of the sample building, %.0f points per frame on average, %.2f m voxels, "
-              "max range %.1f m, %d runs\n",
-              scans.size(), static_cast<double>(points) / scans.size(), resolution, filter.max_range_m, runs);
+  std::printf("%zu frames 640x480 of the sample building, every %d. pixel, %.0f points per frame on average, %.2f m "
+              "voxels, max range %.1f m, %d runs\n",
+              scans.size(), stride, static_cast<double>(points) / scans.size(), resolution, filter.max_range_m, runs);
 
   std::vector<double> naive_cpu, naive_wall, fast_cpu, fast_wall, agreement;
   for (int run = 0; run < runs; ++run) {
@@ -118,7 +143,10 @@ int main(int argc, char** argv) {
   std::printf("\n%-8s %12s %12s %10s %10s\n", "method", "ms/frame", "cpu ms", "target", "met");
   std::printf("%-8s %12.1f %12.1f %10s %10s\n", "naive", Median(naive_wall), nc, "-", "-");
   std::printf("%-8s %12.2f %12.2f %10.0f %10s\n", "fast", Median(fast_wall), fc, kTargetMs, fc < kTargetMs ? "yes" : "no");
+  // The targets are for full frames: on decimated ones the naive path saves per ray, the fast path less
+  // (its cost follows the free volume the rays cross).
   std::printf("ratio naive / fast (cpu): %.1fx (target >= %.0fx: %s); cells classified alike: %.4f\n", nc / fc,
-              kTargetRatio, nc / fc >= kTargetRatio ? "yes" : "no", Median(agreement));
+              kTargetRatio, stride > 1 ? "full frames only" : nc / fc >= kTargetRatio ? "yes" : "no",
+              Median(agreement));
   return 0;
 }

@@ -10,7 +10,14 @@
 // depth render of the navigation camera, ground truth, encoding), the runner's GeodesicDistance for the
 // metrics, mapping IntegrateDepth of the depth frame, the detector, every proto copy and gRPC round trip.
 // The step's VLM latency (its vlm_call.latency_s) is subtracted. The first step of each episode (its
-// interval includes session creation) is left out. A client interceptor gives the per-RPC breakdown.
+// interval includes session creation) is left out. A client interceptor gives the per-RPC breakdown and
+// splits each step into the runner thread's own RPCs, its waits for the background calls (the previous
+// frame's value updates and IntegrateDepth) and the rest (the orchestrator's own work).
+//
+// Measured (Release, 3 runs of the defaults, shared 2-core VM under load average 8-12): 23.4 ms median
+// (runs 23.6, 23.4, 20.0; 1.56x the target), the previous mapping build interleaved with them 30.8 ms
+// (34.9, 30.8, 28.0); a 4th run at load ~4.5 gave 21.6 ms. Per step: runner RPCs ~15-16 ms (sim Step ~9-10), waiting ~1.2 ms (frontier) /
+// ~3.6 ms (value map), rest ~0.4 ms; IntegrateDepth 12-14 ms (was 21-25), GetFrontiers 7-8 ms (was 56-76).
 //
 //   build/bin/orchestrator_step_bench [--episodes=N] [--runs=N] [--max_steps=N]   (defaults 3, 3, 150)
 #include <algorithm>
@@ -23,6 +30,7 @@
 #include <mutex>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "grpcpp/create_channel.h"
@@ -50,11 +58,55 @@ double Percentile(std::vector<double> v, double q) {
   return v[std::min(v.size() - 1, static_cast<size_t>(q * v.size()))];
 }
 
-// Wall time spent in each RPC method, summed over the calls made while `enabled`.
+// One RPC as the client saw it.
+struct CallSpan {
+  std::thread::id thread;
+  Clock::time_point start, end;
+};
+
+// Wall time spent in each RPC method, and when each call ran.
 struct RpcTimes {
   std::mutex mutex;
   std::map<std::string, std::vector<double>> ms;  // method -> each call's ms
+  std::vector<CallSpan> spans;
 };
+
+using Spans = std::vector<std::pair<Clock::time_point, Clock::time_point>>;
+
+// The union of `spans` clipped to [from, to], sorted and disjoint.
+Spans Merge(Spans spans, Clock::time_point from, Clock::time_point to) {
+  Spans out;
+  std::sort(spans.begin(), spans.end());
+  for (auto [a, b] : spans) {
+    a = std::max(a, from);
+    b = std::min(b, to);
+    if (a >= b) continue;
+    if (!out.empty() && a <= out.back().second) {
+      out.back().second = std::max(out.back().second, b);
+    } else {
+      out.push_back({a, b});
+    }
+  }
+  return out;
+}
+
+double Length(const Spans& spans) {
+  double ms = 0.0;
+  for (const auto& [a, b] : spans) ms += Ms(b - a);
+  return ms;
+}
+
+// Length of the parts of `a` not covered by `b` (both from Merge).
+double LengthOutside(const Spans& a, const Spans& b) {
+  double covered = 0.0;
+  for (const auto& [a0, a1] : a) {
+    for (const auto& [b0, b1] : b) {
+      const auto lo = std::max(a0, b0), hi = std::min(a1, b1);
+      if (lo < hi) covered += Ms(hi - lo);
+    }
+  }
+  return Length(a) - covered;
+}
 
 class TimingInterceptor final : public grpc::experimental::Interceptor {
  public:
@@ -63,9 +115,10 @@ class TimingInterceptor final : public grpc::experimental::Interceptor {
     using grpc::experimental::InterceptionHookPoints;
     if (methods->QueryInterceptionHookPoint(InterceptionHookPoints::PRE_SEND_INITIAL_METADATA)) start_ = Clock::now();
     if (methods->QueryInterceptionHookPoint(InterceptionHookPoints::POST_RECV_STATUS)) {
-      const double ms = Ms(Clock::now() - start_);
+      const Clock::time_point end = Clock::now();
       std::lock_guard<std::mutex> lock(times_->mutex);
-      times_->ms[method_].push_back(ms);
+      times_->ms[method_].push_back(Ms(end - start_));
+      times_->spans.push_back({std::this_thread::get_id(), start_, end});
     }
     methods->Proceed();
   }
@@ -130,25 +183,47 @@ struct Sample {
   std::vector<double> step_ms;  // overhead per step (VLM latency subtracted)
   double vlm_ms = 0.0;          // VLM latency subtracted
   int episodes = 0, failed = 0;
+  // Per step: the runner thread's RPCs, its waits for a background call (IntegrateDepth), and the rest
+  // (the orchestrator's own work).
+  std::vector<double> serial_rpc_ms, wait_ms, rest_ms;
 };
 
-// Runs one episode and appends its steps' overhead to `sample`.
+// Runs one episode and appends its steps' overhead to `sample`; `times` has its calls afterwards.
 void RunEpisode(const orch::Downstream& services, const std::string& id, const v1::EpisodeSpec& spec,
-                const v1::AgentSpec& agent, Sample* sample) {
+                const v1::AgentSpec& agent, RpcTimes* times, Sample* sample) {
   Clock::time_point last{};
   bool first = true;
+  std::thread::id runner_thread;
+  Spans intervals;  // the steps kept
+  std::vector<double> vlm;
   orch::EpisodeRunner runner(services, id, spec, agent, {}, [&](v1::EpisodeEvent event) {
     if (!event.has_step()) return;
     const Clock::time_point now = Clock::now();
+    runner_thread = std::this_thread::get_id();
     if (!first) {
       const double vlm_ms = 1e3 * event.step().vlm_call().latency_s();
       sample->vlm_ms += vlm_ms;
       sample->step_ms.push_back(Ms(now - last) - vlm_ms);
+      intervals.push_back({last, now});
+      vlm.push_back(vlm_ms);
     }
     first = false;
     last = now;
   });
   const v1::EpisodeResult result = runner.Run();
+  {
+    std::lock_guard<std::mutex> lock(times->mutex);
+    Spans serial, background;
+    for (const CallSpan& c : times->spans) (c.thread == runner_thread ? serial : background).push_back({c.start, c.end});
+    for (size_t i = 0; i < intervals.size(); ++i) {
+      const auto [from, to] = intervals[i];
+      const Spans s = Merge(serial, from, to), b = Merge(background, from, to);
+      const double serial_ms = std::max(0.0, Length(s) - vlm[i]), wait_ms = LengthOutside(b, s);
+      sample->serial_rpc_ms.push_back(serial_ms);
+      sample->wait_ms.push_back(wait_ms);
+      sample->rest_ms.push_back(Ms(to - from) - vlm[i] - serial_ms - wait_ms);
+    }
+  }
   ++sample->episodes;
   if (runner.outcome() != v1::EPISODE_STATE_COMPLETED) {
     ++sample->failed;
@@ -207,8 +282,14 @@ int main(int argc, char** argv) {
   std::vector<double> all_steps;
   size_t total_steps = 0;
   std::map<std::string, std::vector<double>> rpc_ms;
+  struct Split {
+    const char* label;
+    std::vector<double> serial_rpc_ms, wait_ms, rest_ms;
+  };
+  std::vector<Split> splits;
   for (const Case& c : cases) {
     std::vector<double> medians, p90s, steps;
+    Split split{c.label, {}, {}, {}};
     double vlm_ms = 0.0;
     int failed = 0;
     for (int run = 0; run < runs; ++run) {
@@ -231,10 +312,11 @@ int main(int argc, char** argv) {
         {
           std::lock_guard<std::mutex> lock(times.mutex);
           times.ms.clear();
+          times.spans.clear();
         }
         const size_t before = sample.step_ms.size();
         RunEpisode(services, std::string(c.label) + "-" + std::to_string(run) + "-" + std::to_string(e), spec, agent,
-                   &sample);
+                   &times, &sample);
         total_steps += sample.step_ms.size() - before + 1;
         std::lock_guard<std::mutex> lock(times.mutex);
         for (auto& [method, v] : times.ms) rpc_ms[method].insert(rpc_ms[method].end(), v.begin(), v.end());
@@ -242,6 +324,10 @@ int main(int argc, char** argv) {
       medians.push_back(Percentile(sample.step_ms, 0.5));
       p90s.push_back(Percentile(sample.step_ms, 0.9));
       steps.insert(steps.end(), sample.step_ms.begin(), sample.step_ms.end());
+      for (auto [to, from] : {std::pair{&split.serial_rpc_ms, &sample.serial_rpc_ms}, std::pair{&split.wait_ms, &sample.wait_ms},
+                              std::pair{&split.rest_ms, &sample.rest_ms}}) {
+        to->insert(to->end(), from->begin(), from->end());
+      }
       vlm_ms += sample.vlm_ms;
       failed += sample.failed;
     }
@@ -252,6 +338,7 @@ int main(int argc, char** argv) {
     std::printf("%-10s %5d %6zu %9.2f %9.2f %9.2f %7.2fx %8.1f%s\n", c.label, runs, steps.size(), median,
                 Percentile(p90s, 0.5), mean, median / kTargetMs, vlm_ms, failed ? "  (some episodes FAILED)" : "");
     all_steps.insert(all_steps.end(), steps.begin(), steps.end());
+    splits.push_back(std::move(split));
   }
   const double median = Percentile(all_steps, 0.5);
   std::printf("all        %5d %6zu %9.2f %9.2f %9s %7.2fx   target under %.0f ms median: %s\n", runs, all_steps.size(),
@@ -273,6 +360,15 @@ int main(int argc, char** argv) {
     std::printf("%-32s %8zu %10.2f %10.2f %12.2f\n", method.c_str(), v.size(), double(v.size()) / total_steps,
                 Percentile(v, 0.5), sum / total_steps);
   }
+  // Where a step's time goes on the runner's thread: its own RPCs (sim Step, GeodesicDistance, paths,
+  // GetFrontiers ...), waiting for the background calls (the previous frame's value updates and
+  // IntegrateDepth), and the rest (the orchestrator's own work: protos, decimation, detector, events).
+  std::printf("\n%-10s %16s %22s %14s\n", "agent", "runner RPCs ms", "waiting background ms", "rest ms");
+  for (const Split& split : splits) {
+    std::printf("%-10s %16.2f %22.2f %14.2f\n", split.label, Percentile(split.serial_rpc_ms, 0.5),
+                Percentile(split.wait_ms, 0.5), Percentile(split.rest_ms, 0.5));
+  }
+  std::printf("(medians per step; they need not add up to the step's median)\n");
   std::printf("\nPer step: wall time between consecutive step events minus the step's VLM latency (first step of "
               "each episode left out); medians of %d runs of %d episodes per agent, at most %d steps each, "
               "objectnav_agent RGB-D 640x480, clutter layout seed 1, mapping on. Release build.\n",

@@ -11,6 +11,11 @@ target_link_libraries(sitenav_cli PUBLIC sitenav_planner_grid_proto)
 # `sitenav run` (RunRun): one episode through sitenav-orchestrator, followed live.
 target_sources(sitenav_cli PRIVATE run_command.cc)
 # `sitenav bench` (RunBench): an episode set as a benchmark through sitenav-orchestrator, with its report.
-target_sources(sitenav_cli PRIVATE bench_command.cc)
+target_sources(sitenav_cli PRIVATE bench_command.cc bench_agents.cc)
 target_link_libraries(sitenav_cli PRIVATE sitenav_orchestrator_benchmark_report)
+# `sitenav sets` (RunSets): episode sets generated and exported through sitenav-orchestrator.
+target_sources(sitenav_cli PRIVATE set_command.cc)
+target_link_libraries(sitenav_cli PRIVATE sitenav_orchestrator_episode_set)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)
+# The --agents parser of `sitenav bench` (bench_agents.h).
+sitenav_test(bench_agents_test SOURCES bench_agents_test.cc DEPS sitenav_cli)

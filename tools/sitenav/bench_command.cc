@@ -4,7 +4,9 @@
 //
 // The file is imported as an episode set (id: its name plus the first 12 hex digits of its SHA-256, so
 // re-running the same file reuses the set), then a benchmark runs every episode once per agent, N at a
-// time. An agent is KIND or NAME:KIND (kind: expert, vlm, frontier, value_map). A progress line (done,
+// time (pairs whose agent does not run the episode's task are skipped and counted). An agent is KIND or
+// NAME:KIND (kind: expert, vlm, frontier, value_map), the object-search kinds optionally with their
+// simulated detector's rates, NAME:KIND:miss=R:fp=R (bench_agents.h). A progress line (done,
 // running, queued, succeeded, ETA) goes to stderr, the report tables (per category, per agent, land-air,
 // inspection, overall) to stdout; with --out, DIR/report.json, DIR/report.csv and DIR/sr_spl_<table>.png
 // are written. Exit code 0 when the benchmark COMPLETED, 1 otherwise.
@@ -19,7 +21,6 @@
 #include "absl/flags/declare.h"
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_split.h"
 #include "common/client.h"
 #include "common/file.h"
 #include "common/sha256.h"
@@ -27,10 +28,12 @@
 #include "grpcpp/client_context.h"
 #include "services/orchestrator/benchmark_report.h"
 #include "sitenav/v1/orchestrator.grpc.pb.h"
+#include "tools/sitenav/bench_agents.h"
 #include "tools/sitenav/commands.h"
 
 ABSL_FLAG(std::string, episodes, "", "bench: the episode set file (JSON, optionally gzip-compressed)");
-ABSL_FLAG(std::string, agents, "expert", "bench: comma-separated agents, each KIND or NAME:KIND (expert, vlm, frontier, value_map)");
+ABSL_FLAG(std::string, agents, "expert", "bench: comma-separated agents, each KIND or NAME:KIND (expert, vlm, frontier, value_map), frontier and "
+          "value_map optionally with simulated detector rates :miss=R:fp=R (e.g. P2:value_map:miss=0.6:fp=0.004)");
 ABSL_FLAG(uint32_t, parallel, 4, "bench: episodes run in parallel");
 ABSL_FLAG(bool, y_up, false, "bench: positions and rotations in the episode file are Y-up (habitat)");
 ABSL_FLAG(double, bench_timeout_s, 24 * 3600, "bench: how long to follow the benchmark, in seconds");
@@ -46,25 +49,6 @@ namespace fs = std::filesystem;
 int Fail(const absl::Status& status) {
   std::fprintf(stderr, "sitenav bench: %s\n", status.ToString().c_str());
   return 1;
-}
-
-absl::StatusOr<std::vector<v1::AgentSpec>> ParseAgents(const std::string& text) {
-  std::vector<v1::AgentSpec> agents;
-  for (absl::string_view item : absl::StrSplit(text, ',', absl::SkipEmpty())) {
-    std::vector<std::string> parts = absl::StrSplit(item, absl::MaxSplits(':', 1));
-    const std::string kind_name = parts.back();
-    v1::AgentKind kind = v1::AGENT_KIND_UNSPECIFIED;
-    std::string upper = "AGENT_KIND_";
-    for (char c : kind_name) upper += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    if (!v1::AgentKind_Parse(upper, &kind) || kind == v1::AGENT_KIND_UNSPECIFIED) {
-      return absl::InvalidArgumentError(absl::StrCat("--agents: '", kind_name, "' is not expert, vlm, frontier or value_map"));
-    }
-    v1::AgentSpec& agent = agents.emplace_back();
-    agent.set_kind(kind);
-    agent.set_name(parts.size() == 2 ? parts[0] : kind_name);
-  }
-  if (agents.empty()) return absl::InvalidArgumentError("--agents: at least one agent");
-  return agents;
 }
 
 // The set id of a file: its name's [A-Za-z0-9._-] characters and the start of its SHA-256.
@@ -112,7 +96,7 @@ int RunBench(const std::vector<std::string>& args) {
   if (file.empty()) return Fail(absl::InvalidArgumentError("--episodes: required (an episode set file)"));
   absl::StatusOr<std::string> bytes = ReadFile(file);
   if (!bytes.ok()) return Fail(bytes.status());
-  absl::StatusOr<std::vector<v1::AgentSpec>> agents = ParseAgents(absl::GetFlag(FLAGS_agents));
+  absl::StatusOr<std::vector<v1::AgentSpec>> agents = ParseBenchAgents(absl::GetFlag(FLAGS_agents));
   if (!agents.ok()) return Fail(agents.status());
   std::string address;
   absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = ServerChannel("orchestrator", &address);
@@ -146,8 +130,12 @@ int RunBench(const std::vector<std::string>& args) {
     if (!status.ok()) return Fail(Annotate(status, "CreateBenchmark"));
   }
   const std::string id = created.benchmark().benchmark_id();
-  std::fprintf(stderr, "benchmark    %s on %s: %u runs\n", id.c_str(), address.c_str(),
-               created.benchmark().progress().total());
+  std::fprintf(stderr, "benchmark    %s on %s: %u runs, %u skipped\n", id.c_str(), address.c_str(),
+               created.benchmark().progress().total(), created.benchmark().skipped_run_count());
+  for (const v1::SkippedRuns& skipped : created.benchmark().skipped_runs()) {
+    std::fprintf(stderr, "  skipped %u %s episodes for %s: %s\n", skipped.count(),
+                 v1::TaskKind_Name(skipped.task()).c_str(), skipped.agent_name().c_str(), skipped.reason().c_str());
+  }
   absl::StatusOr<v1::BenchmarkEvent> last = Follow(*stub, id);
   if (!last.ok()) return Fail(Annotate(last.status(), "WatchBenchmark"));
 

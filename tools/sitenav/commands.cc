@@ -44,6 +44,9 @@ const std::vector<Command>& Commands() {
        RunRun},
       {"bench", "run an episode set with agents as a benchmark through the orchestrator; report tables, JSON, CSV",
        "--episodes=FILE --agents=KIND|NAME:KIND,... [--parallel=4] [--y_up] [--out=DIR]", RunBench},
+      {"sets", "generate an episode set on a building through the orchestrator and write its JSON file; export a stored set",
+       "generate --building=ID --inspection=N --objectnav=N --landair=N --seed=S --out=FILE.json [--clutter_seed=N] | "
+       "export SET_ID --out=FILE.json", RunSets},
   };
   return *commands;
 }

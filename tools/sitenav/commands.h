@@ -58,6 +58,7 @@ int RunMap(const std::vector<std::string>& args);
 int RunPlan(const std::vector<std::string>& args);
 int RunRun(const std::vector<std::string>& args);
 int RunBench(const std::vector<std::string>& args);
+int RunSets(const std::vector<std::string>& args);
 
 }  // namespace sitenav::cli
 

@@ -7,8 +7,10 @@
 // A FILE is uploaded to sitenav-bim first (--bim_addr). The episode is created on --server (default the
 // orchestrator, --orchestrator_addr) and watched: a progress line (step, distance to goal) on stderr,
 // then a summary (state, success, SPL, steps, path length, time) on stdout. With --out, DIR/episode.json
-// (the episode record) and DIR/map_<storey>.png (the top-down maps) are written. Exit code 0 when the
-// episode COMPLETED with success, 1 otherwise.
+// (the episode record) and DIR/map_<storey>.png (the top-down maps) are written. With --record_dataset the
+// episode's frames and actions are recorded and exported (ExportDataset, dataset id = the episode id,
+// unsuccessful episodes included) in seed 004's layout under the orchestrator's data folder; its path is
+// printed. Exit code 0 when the episode COMPLETED with success, 1 otherwise.
 #include <unistd.h>
 
 #include <cstdio>
@@ -35,6 +37,8 @@
 ABSL_FLAG(std::string, agent, "expert", "run: the agent driving the episode: expert, vlm, frontier or value_map");
 ABSL_FLAG(double, run_timeout_s, 3600, "run: how long to follow the episode, in seconds");
 ABSL_FLAG(uint32_t, seed, 0, "run: seed of the simulator session");
+ABSL_FLAG(bool, record_dataset, false,
+          "run: record frames and actions and export them as a seed 004 dataset under the orchestrator's data folder");
 ABSL_FLAG(int64_t, clutter_seed, -1,
           "run: construction-site clutter with this layout seed (objectnav targets come from it); -1 = none");
 // Shared with `sitenav plan` (building), `sitenav sim path` (from, to), `sitenav bim` (out, server) and
@@ -127,6 +131,7 @@ absl::StatusOr<v1::CreateEpisodeRequest> MakeRequest(const std::string& kind) {
   }
   SITENAV_ASSIGN_OR_RETURN(const v1::AgentKind agent, ParseAgent(absl::GetFlag(FLAGS_agent)));
   request.mutable_agent()->set_kind(agent);
+  request.mutable_options()->set_record_dataset(absl::GetFlag(FLAGS_record_dataset));
   SITENAV_ASSIGN_OR_RETURN(*spec->mutable_building_id(), ResolveBuilding());
   return request;
 }
@@ -205,6 +210,14 @@ void PrintSummary(const v1::Episode& episode) {
   std::printf("distance to goal %.2f m\n", m.distance_to_goal_m());
   std::printf("time             %.1f s wall, %.1f s simulated\n", m.wall_time_s(), m.sim_time_s());
   if (m.vlm_calls() > 0) std::printf("VLM calls        %u (%.1f s)\n", m.vlm_calls(), m.vlm_latency_s());
+  if (episode.spec().task() == v1::TASK_KIND_LAND_AIR_POINT_GOAL) {
+    std::printf("energy           %.1f J (simulator), %u mode switches\n", m.energy().total_energy_j(),
+                m.energy().mode_switches());
+    if (m.has_trigger_energy()) {
+      std::printf("trigger energy   %.1f J, %.1f s braked or waiting\n", m.trigger_energy().total_energy_j(),
+                  m.braked_time_s());
+    }
+  }
 }
 
 }  // namespace
@@ -244,6 +257,19 @@ int RunRun(const std::vector<std::string>& args) {
     const absl::Status status = WriteOutputs(*stub, got.episode(), absl::GetFlag(FLAGS_out), &written);
     for (const std::string& path : written) std::printf("%-16s %s\n", fs::path(path).extension() == ".png" ? "map" : "record", path.c_str());
     if (!status.ok()) return Fail(status);
+  }
+  if (!got.episode().result().artifacts().recording_path().empty()) {
+    v1::ExportDatasetRequest export_request;
+    export_request.set_dataset_id(id);
+    export_request.add_episode_ids(id);
+    export_request.set_include_unsuccessful(true);
+    v1::ExportDatasetResponse exported;
+    grpc::ClientContext context;
+    SetDeadline(context, absl::Seconds(120));
+    const absl::Status status = FromGrpcStatus(stub->ExportDataset(&context, export_request, &exported));
+    if (!status.ok()) return Fail(Annotate(status, "ExportDataset"));
+    std::printf("%-16s %s (%llu frames, in the orchestrator's data folder)\n", "dataset", exported.path().c_str(),
+                static_cast<unsigned long long>(exported.frame_count()));
   }
   return got.episode().state() == v1::EPISODE_STATE_COMPLETED && got.episode().result().metrics().success() ? 0 : 1;
 }

@@ -8,6 +8,9 @@ namespace sitenav::mapping::internal {
 namespace {
 
 constexpr uint64_t kCodeMask = (uint64_t{1} << 48) - 1;
+constexpr uint64_t kMissOp = static_cast<uint64_t>(VoxelOp::kMiss) << 56;
+// The Morton code bits of each axis.
+constexpr uint64_t kAxisBits[3] = {0x249249249249ULL, 0x249249249249ULL << 1, 0x249249249249ULL << 2};
 // Bounding boxes up to this many voxels use the dense scratch grid (1 byte each), larger ones a hash map.
 constexpr uint64_t kDenseCellLimit = uint64_t{1} << 25;
 
@@ -42,8 +45,8 @@ class DenseCells {
   DenseCells(std::vector<uint8_t>* data, const octomap::OcTreeKey& lo, const octomap::OcTreeKey& hi) : lo_(lo) {
     sx_ = size_t{hi[0]} - lo[0] + 1;
     sxy_ = sx_ * (size_t{hi[1]} - lo[1] + 1);
-    const size_t volume = sxy_ * (size_t{hi[2]} - lo[2] + 1);
-    if (data->size() < volume) data->resize(volume, 0);
+    volume_ = sxy_ * (size_t{hi[2]} - lo[2] + 1);
+    if (data->size() < volume_) data->resize(volume_, 0);
     data_ = data->data();
   }
   uint8_t& operator[](const octomap::OcTreeKey& k) {
@@ -62,10 +65,18 @@ class DenseCells {
     stride_[2] = static_cast<ptrdiff_t>(sxy_);
     return Cursor{&(*this)[k], stride_};
   }
+  // Zeroes the cells `updates` name (a scan touches no others), or the whole box when that is cheaper.
+  void Clear(const std::vector<uint64_t>& updates) {
+    if (updates.size() * 16 >= volume_) {
+      std::fill(data_, data_ + volume_, uint8_t{0});
+      return;
+    }
+    for (uint64_t u : updates) (*this)[KeyOfCode(u)] = 0;
+  }
 
  private:
   octomap::OcTreeKey lo_;
-  size_t sx_ = 0, sxy_ = 0;
+  size_t sx_ = 0, sxy_ = 0, volume_ = 0;
   ptrdiff_t stride_[3] = {0, 0, 0};
   uint8_t* data_ = nullptr;
 };
@@ -80,6 +91,7 @@ class HashCells {
     void Step(int axis, int step) { key[axis] = static_cast<octomap::key_type>(key[axis] + step); }
   };
   Cursor At(const octomap::OcTreeKey& k) { return Cursor{this, k}; }
+  void Clear(const std::vector<uint64_t>&) { cells_.clear(); }
 
  private:
   std::unordered_map<uint64_t, uint8_t> cells_;
@@ -101,26 +113,37 @@ void SortUpdates(std::vector<uint64_t>* updates, std::vector<uint64_t>* scratch)
               [](uint64_t a, uint64_t b) { return (a & kCodeMask) < (b & kCodeMask); });
     return;
   }
+  // Only the code bits that differ somewhere need sorting (a scan's box spans a few hundred voxels per
+  // axis: ~27 bits); they are split into as few digits of at most 16 bits as cover them.
+  const uint64_t first = (*updates)[0] & kCodeMask;
+  uint64_t differ = 0;
+  for (uint64_t u : *updates) differ |= (u ^ first) & kCodeMask;
+  if (differ == 0) return;
+  int bits = 64;
+  while (!(differ >> (bits - 1))) --bits;
+  const int passes = (bits + 15) / 16;
+  const int digit = (bits + passes - 1) / passes;
+  const uint64_t digit_mask = (uint64_t{1} << digit) - 1;
   scratch->resize(updates->size());
-  std::vector<uint32_t> counts(1 << 16);
+  std::vector<uint32_t> counts(size_t{1} << digit);
   uint64_t* from = updates->data();
   uint64_t* to = scratch->data();
   const size_t n = updates->size();
-  for (int pass = 0; pass < 3; ++pass) {
-    const int shift = 16 * pass;
+  for (int pass = 0; pass < passes; ++pass) {
+    const int shift = digit * pass;
     std::fill(counts.begin(), counts.end(), 0);
-    for (size_t i = 0; i < n; ++i) ++counts[(from[i] >> shift) & 0xffff];
+    for (size_t i = 0; i < n; ++i) ++counts[(from[i] >> shift) & digit_mask];
     uint32_t sum = 0;
     for (uint32_t& c : counts) {
       const uint32_t here = c;
       c = sum;
       sum += here;
     }
-    for (size_t i = 0; i < n; ++i) to[counts[(from[i] >> shift) & 0xffff]++] = from[i];
+    for (size_t i = 0; i < n; ++i) to[counts[(from[i] >> shift) & digit_mask]++] = from[i];
     std::swap(from, to);
   }
-  // Three passes: the sorted data is in the scratch buffer.
-  updates->swap(*scratch);
+  // An odd number of passes leaves the sorted data in the scratch buffer.
+  if (passes % 2 == 1) updates->swap(*scratch);
 }
 
 void BatchOcTree::ApplySorted(const std::vector<uint64_t>& updates) {
@@ -178,15 +201,19 @@ bool BatchOcTree::ApplyRecurs(octomap::OcTreeNode* node, bool just_created, unsi
   const unsigned shift = 3 * (tree_depth - 1 - depth);
   for (const uint64_t* run = begin; run != end;) {
     const unsigned pos = (*run >> shift) & 7;
-    const uint64_t* run_end = run;
-    bool only_deletes = true;
-    for (; run_end != end && ((*run_end >> shift) & 7) == pos; ++run_end) {
-      only_deletes &= OpOf(*run_end) == VoxelOp::kDelete;
+    // The codes are sorted and share the bits above `shift`: the run of child `pos` ends at the first code
+    // whose child digit is larger (a binary search on long runs, near the root).
+    const uint64_t* run_end;
+    if (end - run > 32) {
+      run_end = std::partition_point(run, end, [&](uint64_t u) { return ((u >> shift) & 7) == pos; });
+    } else {
+      run_end = run + 1;
+      while (run_end != end && ((*run_end >> shift) & 7) == pos) ++run_end;
     }
     bool created = false;
     if (!nodeChildExists(node, pos)) {
-      if (only_deletes) {  // nothing there to delete
-        run = run_end;
+      if (std::all_of(run, run_end, [](uint64_t u) { return OpOf(u) == VoxelOp::kDelete; })) {
+        run = run_end;  // nothing there to delete
         continue;
       }
       createNodeChild(node, pos);
@@ -279,18 +306,20 @@ void ScanInserter::Walk(const octomap::OcTree& tree, Cells& cells, std::vector<u
   octomap::OcTreeKey origin_key;
   tree.coordToKeyChecked(origin_, origin_key);
   // Marks a cell free unless it is a hit or already free; false when it was covered already.
-  auto mark_free = [&](uint8_t& cell, const octomap::OcTreeKey& key) {
+  auto mark_free = [&](uint8_t& cell, uint64_t code) {
     if (cell & (kHitFlag | kFreeFlag)) return false;
     cell |= kFreeFlag;
-    updates->push_back(Update(key, VoxelOp::kMiss));
+    updates->push_back(code | kMissOp);
     return true;
   };
   // The voxels of OcTreeBaseImpl::computeRayKeys (the origin voxel and every voxel crossed before the end
   // voxel), walked with the same DDA from the end back towards the origin; each axis takes exactly as many
   // steps as the keys differ, so the walk ends in the origin voxel whatever the rounding. Rays from one
   // origin converge: once a ray has crossed kCoveredRun voxels in a row that earlier rays marked, the rest
-  // of its way lies in the cone those rays already filled, and the walk stops there.
+  // of its way lies in the cone those rays already filled, and the walk stops there. The walk carries the
+  // cell's Morton code and steps it in place (dilated-integer addition on the axis' bits).
   bool any_ray = false;
+  size_t marked = 0;  // in misses_
   for (const Ray& ray : rays_) {
     if (ray.end_key == origin_key) continue;
     any_ray = true;
@@ -300,11 +329,13 @@ void ScanInserter::Walk(const octomap::OcTree& tree, Cells& cells, std::vector<u
     int remaining = 0;
     int left[3];
     double t_max[3], t_delta[3];
-    octomap::OcTreeKey key = ray.end_key;
+    uint64_t dilated_step[3];  // +1 or -1 on the axis, in its Morton bits
+    const octomap::OcTreeKey& key = ray.end_key;
     for (int a = 0; a < 3; ++a) {
       left[a] = std::abs(int{origin_key[a]} - int{key[a]});
       remaining += left[a];
       step[a] = origin_key[a] > key[a] ? 1 : (origin_key[a] < key[a] ? -1 : 0);
+      dilated_step[a] = step[a] > 0 ? uint64_t{1} << a : kAxisBits[a];
       if (step[a] != 0 && direction(a) != 0.0f) {
         const double border = tree.keyToCoord(key[a]) + static_cast<float>(step[a] * resolution * 0.5);
         t_max[a] = (border - ray.end(a)) / direction(a);
@@ -314,28 +345,52 @@ void ScanInserter::Walk(const octomap::OcTree& tree, Cells& cells, std::vector<u
       }
     }
     auto cursor = cells.At(key);
+    uint64_t code = MortonCode(key);
     int covered_run = 0;
+    // Room for every cell the ray may mark: each step writes its update and counts it only when the cell
+    // was not covered yet (no branch on the outcome, which follows no pattern the predictor could learn).
+    if (misses_.size() < marked + remaining) misses_.resize(2 * (marked + remaining));
+    uint64_t* const out = misses_.data();
+    // The DDA state lives in registers: the axis is picked and stepped with selects, not indexed stores.
+    double tx = t_max[0], ty = t_max[1], tz = t_max[2];
+    int lx = left[0], ly = left[1], lz = left[2];
     while (--remaining > 0) {
-      int a = t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
-      if (left[a] == 0) {  // rounding: this axis is done, take the nearest other one that is not
+      // The axis of the nearest border (ties as computeRayKeys breaks them).
+      const int a01 = !(tx < ty);
+      int a = (a01 ? ty : tx) < tz ? a01 : 2;
+      if ((a == 0 ? lx : a == 1 ? ly : lz) == 0) {
+        // Rounding: this axis is done, take the nearest other one that is not.
+        const double t[3] = {tx, ty, tz};
+        const int l[3] = {lx, ly, lz};
         a = -1;
         for (int b = 0; b < 3; ++b) {
-          if (left[b] > 0 && (a < 0 || t_max[b] < t_max[a])) a = b;
+          if (l[b] > 0 && (a < 0 || t[b] < t[a])) a = b;
         }
       }
-      --left[a];
-      key[a] = static_cast<octomap::key_type>(key[a] + step[a]);
+      lx -= a == 0;
+      ly -= a == 1;
+      lz -= a == 2;
+      tx += a == 0 ? t_delta[0] : 0.0;
+      ty += a == 1 ? t_delta[1] : 0.0;
+      tz += a == 2 ? t_delta[2] : 0.0;
+      const uint64_t bits = kAxisBits[a];
+      code = (((code | ~bits) + dilated_step[a]) & bits) | (code & ~bits);
       cursor.Step(a, step[a]);
-      t_max[a] += t_delta[a];
-      covered_run = mark_free(*cursor, key) ? 0 : covered_run + 1;
+      uint8_t& cell = *cursor;
+      const int fresh = !(cell & (kHitFlag | kFreeFlag));
+      cell |= kFreeFlag;  // harmless on a hit: a hit cell is never marked free
+      out[marked] = code | kMissOp;
+      marked += fresh;
+      covered_run = (covered_run + 1) & (fresh - 1);  // 0 on a fresh cell
       if (covered_run >= kCoveredRun) break;
     }
   }
-  if (any_ray) mark_free(cells[origin_key], origin_key);
+  updates->assign(misses_.begin(), misses_.begin() + marked);
+  if (any_ray) mark_free(cells[origin_key], MortonCode(origin_key));
   for (const octomap::OcTreeKey& key : *hits) updates->push_back(Update(key, VoxelOp::kHit));
   // Leave the scratch grid zeroed for the next scan: every flagged cell is a ray end or a free cell.
   for (const Ray& ray : rays_) cells[ray.end_key] = 0;
-  for (uint64_t u : *updates) cells[KeyOfCode(u)] = 0;
+  cells.Clear(*updates);
 }
 
 }  // namespace sitenav::mapping::internal

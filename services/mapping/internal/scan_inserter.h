@@ -9,9 +9,13 @@
 //      sensor) in a dense scratch grid over the scan's bounding box, each cell marked once per scan: hits
 //      first, so that a hit wins over a miss as in OccupancyOcTreeBase::computeUpdate; a walk stops once it
 //      has crossed 16 voxels in a row that earlier rays marked (rays from one origin converge);
-//   3. the touched keys are radix-sorted in Morton order (the octree's child order) and applied in one
-//      depth-first pass that visits every touched node once, with OctoMap's update, clamping, expansion
-//      of pruned nodes and pruning rules.
+//      the walk carries the cell's Morton code (stepped by dilated-integer addition), keeps its DDA state
+//      in registers and writes every step's update, counting it only for a fresh cell, so that the
+//      unpredictable covered/fresh outcome costs no branch;
+//   3. the touched keys are radix-sorted in Morton order (the octree's child order) over the code bits
+//      that differ, and applied in one depth-first pass that visits every touched node once (child runs
+//      found by binary search near the root), with OctoMap's update, clamping, expansion of pruned nodes
+//      and pruning rules.
 #ifndef SITENAV_SERVICES_MAPPING_INTERNAL_SCAN_INSERTER_H_
 #define SITENAV_SERVICES_MAPPING_INTERNAL_SCAN_INSERTER_H_
 
@@ -36,7 +40,7 @@ inline uint64_t Update(const octomap::OcTreeKey& key, VoxelOp op) {
 }
 inline VoxelOp OpOf(uint64_t update) { return static_cast<VoxelOp>((update >> 56) & 3); }
 
-// Sorts updates by their Morton code (stable LSD radix sort over the 48 code bits).
+// Sorts updates by their Morton code (stable LSD radix sort over the code bits that differ among them).
 void SortUpdates(std::vector<uint64_t>* updates, std::vector<uint64_t>* scratch);
 
 // An OcTree that applies a batch of updates in one pass. The file format and tree type stay OcTree's.
@@ -76,7 +80,7 @@ class ScanInserter {
   std::vector<Ray> rays_;
   std::vector<uint8_t> keep_;
   std::vector<uint8_t> dense_;
-  std::vector<uint32_t> touched_;
+  std::vector<uint64_t> misses_;  // the walk's miss updates; only grows
   std::vector<uint64_t> sort_scratch_;
   octomap::point3d origin_;
 };
