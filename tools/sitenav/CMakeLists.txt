@@ -18,4 +18,6 @@ target_sources(sitenav_cli PRIVATE set_command.cc)
 target_link_libraries(sitenav_cli PRIVATE sitenav_orchestrator_episode_set)
 sitenav_executable(sitenav SOURCES main.cc DEPS sitenav_cli)
 # The --agents parser of `sitenav bench` (bench_agents.h).
-sitenav_test(bench_agents_test SOURCES bench_agents_test.cc DEPS sitenav_cli)
+if(SITENAV_BUILD_TESTS)
+  sitenav_test(bench_agents_test SOURCES bench_agents_test.cc DEPS sitenav_cli)
+endif()
