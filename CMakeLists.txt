@@ -14,6 +14,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(SITENAV_BUILD_TESTS "Build the unit, contract and stack tests" ON)
 option(SITENAV_WERROR "Treat compiler warnings as errors" OFF)
+option(SITENAV_JEMALLOC "Link the SiteNav programs with jemalloc (libjemalloc-dev) instead of glibc's malloc" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

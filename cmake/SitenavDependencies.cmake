@@ -17,6 +17,13 @@ find_library(SITENAV_GLU_LIBRARY GLU REQUIRED)
 if(SITENAV_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
 endif()
+# jemalloc for the programs (sitenav_executable): the services allocate and free per frame (octree nodes,
+# protobuf messages, image buffers), where glibc's malloc cost the mapping service a third of its depth
+# integration time (tools/bench/mapping_integrate_bench).
+if(SITENAV_JEMALLOC)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(JEMALLOC REQUIRED IMPORTED_TARGET jemalloc)
+endif()
 
 find_program(SITENAV_PROTOC protoc REQUIRED)
 find_program(SITENAV_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)

@@ -22,6 +22,10 @@ function(sitenav_executable name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  if(SITENAV_JEMALLOC)
+    # Linked directly (DT_NEEDED before libc), jemalloc's malloc serves every library of the process.
+    target_link_libraries(${name} PRIVATE PkgConfig::JEMALLOC)
+  endif()
   sitenav_warnings(${name})
 endfunction()
 

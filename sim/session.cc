@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -93,25 +94,49 @@ std::vector<double> StoreyFloorHeights(const WorldMesh& mesh) {
 }
 
 std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
-  // Instance ids are dense (1 .. instances of the mesh and its objects): a table, not a map lookup per
-  // pixel, since this runs on every frame that reports ground truth.
-  const uint32_t max_id =
-      images.instance_id.empty() ? 0 : *std::max_element(images.instance_id.begin(), images.instance_id.end());
-  std::vector<VisibleInstance> table(static_cast<size_t>(max_id) + 1);
-  for (int y = 0; y < images.height_px; ++y) {
-    for (int x = 0; x < images.width_px; ++x) {
-      const size_t i = static_cast<size_t>(y) * images.width_px + x;
-      const uint32_t id = images.instance_id[i];
-      if (id == 0) continue;
-      VisibleInstance& v = table[id];
-      const float depth = images.depth_m[i];
-      if (v.pixel_count == 0) v = {id, images.class_id[i], 0, x, y, x + 1, y + 1, depth};
-      ++v.pixel_count;
-      v.x_min = std::min(v.x_min, x);
-      v.y_min = std::min(v.y_min, y);
-      v.x_max = std::max(v.x_max, x + 1);
-      v.y_max = std::max(v.y_max, y + 1);
-      if (depth > 0 && (v.min_depth_m == 0 || depth < v.min_depth_m)) v.min_depth_m = depth;
+  // This runs on every frame that reports ground truth, so it walks each row in runs of one instance id
+  // (objects cover spans of pixels) rather than pixel by pixel. Instance ids are dense (1 .. instances of
+  // the mesh and its objects): a table indexed by id, grown as ids appear.
+  const int w = images.width_px, h = images.height_px;
+  constexpr float kNone = std::numeric_limits<float>::infinity();
+  constexpr uint32_t kInfinityBits = 0x7f800000u;  // +infinity: above every positive finite float
+  std::vector<VisibleInstance> table;
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    const uint32_t* ids = images.instance_id.data() + row;
+    const float* depth = images.depth_m.data() + row;
+    for (int x = 0; x < w;) {
+      const uint32_t id = ids[x];
+      int end = x + 1;
+      while (end < w && ids[end] == id) ++end;
+      if (id != 0) {
+        // Nearest depth of the run; 0 (no return, out of range) reads as none. Positive floats order as
+        // their bit patterns, and bits - 1 sends 0 (and negative values) above every positive finite
+        // depth: an unsigned minimum the compiler vectorises.
+        uint32_t nearest_key = std::numeric_limits<uint32_t>::max();
+        for (int i = x; i < end; ++i) {
+          uint32_t bits;
+          std::memcpy(&bits, &depth[i], sizeof bits);
+          nearest_key = std::min(nearest_key, bits - 1u);
+        }
+        float nearest = kNone;
+        if (nearest_key < kInfinityBits - 1u) {
+          const uint32_t bits = nearest_key + 1u;
+          std::memcpy(&nearest, &bits, sizeof nearest);
+        }
+        if (id >= table.size()) table.resize(id + 1);
+        VisibleInstance& v = table[id];
+        if (v.pixel_count == 0) {
+          v = {id, images.class_id[row + x], 0, x, y, end, y + 1, 0.0f};
+        } else {
+          v.x_min = std::min(v.x_min, x);
+          v.x_max = std::max(v.x_max, end);
+          v.y_max = y + 1;
+        }
+        v.pixel_count += static_cast<uint32_t>(end - x);
+        if (nearest != kNone && (v.min_depth_m == 0.0f || nearest < v.min_depth_m)) v.min_depth_m = nearest;
+      }
+      x = end;
     }
   }
   std::vector<VisibleInstance> out;

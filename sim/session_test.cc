@@ -1,10 +1,13 @@
 #include "sim/session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iostream>
 #include <map>
+#include <random>
 #include <thread>
+#include <tuple>
 
 #include "common/file.h"
 #include "gtest/gtest.h"
@@ -309,6 +312,53 @@ TEST(VisibleInstancesTest, CountsPixelsBoxesAndNearestDepth) {
   EXPECT_FLOAT_EQ(seen[1].min_depth_m, 0.9f);
   EXPECT_EQ(seen[1].y_min, 1);
   EXPECT_EQ(seen[1].y_max, 3);
+}
+
+// The run-wise scan against a per-pixel reference on random images: runs of ids of random lengths,
+// holes, pixels without depth, ids seen again in later rows.
+TEST(VisibleInstancesTest, MatchesPerPixelReferenceOnRandomImages) {
+  std::mt19937 rng(17);
+  for (int trial = 0; trial < 50; ++trial) {
+    RenderTargets images;
+    images.width_px = 1 + static_cast<int>(rng() % 61);
+    images.height_px = 1 + static_cast<int>(rng() % 29);
+    const size_t n = static_cast<size_t>(images.width_px) * images.height_px;
+    uint32_t id = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (rng() % 5 == 0) id = rng() % 3 == 0 ? 0 : 1 + rng() % 12;
+      images.instance_id.push_back(id);
+      images.class_id.push_back(static_cast<uint16_t>(id == 0 ? 0 : 100 + id + rng() % 2));
+      images.depth_m.push_back(rng() % 4 == 0 ? 0.0f : 0.5f + static_cast<float>(rng() % 1000) / 100.0f);
+    }
+    std::map<uint32_t, VisibleInstance> expected;
+    for (int y = 0; y < images.height_px; ++y) {
+      for (int x = 0; x < images.width_px; ++x) {
+        const size_t i = static_cast<size_t>(y) * images.width_px + x;
+        if (images.instance_id[i] == 0) continue;
+        VisibleInstance& v = expected[images.instance_id[i]];
+        if (v.pixel_count == 0) v = {images.instance_id[i], images.class_id[i], 0, x, y, x + 1, y + 1, 0.0f};
+        ++v.pixel_count;
+        v.x_min = std::min(v.x_min, x);
+        v.y_min = std::min(v.y_min, y);
+        v.x_max = std::max(v.x_max, x + 1);
+        v.y_max = std::max(v.y_max, y + 1);
+        const float d = images.depth_m[i];
+        if (d > 0 && (v.min_depth_m == 0 || d < v.min_depth_m)) v.min_depth_m = d;
+      }
+    }
+    const std::vector<VisibleInstance> seen = VisibleInstances(images);
+    ASSERT_EQ(seen.size(), expected.size()) << "trial " << trial;
+    size_t k = 0;
+    for (const auto& [id, e] : expected) {
+      const VisibleInstance& v = seen[k++];
+      EXPECT_EQ(v.instance_id, id) << "trial " << trial;
+      EXPECT_EQ(v.class_id, e.class_id) << "trial " << trial << " id " << id;
+      EXPECT_EQ(v.pixel_count, e.pixel_count) << "trial " << trial << " id " << id;
+      EXPECT_EQ(std::tie(v.x_min, v.y_min, v.x_max, v.y_max), std::tie(e.x_min, e.y_min, e.x_max, e.y_max))
+          << "trial " << trial << " id " << id;
+      EXPECT_EQ(v.min_depth_m, e.min_depth_m) << "trial " << trial << " id " << id;
+    }
+  }
 }
 
 // ---- Construction-site content (sim/clutter.h): rigid look-alikes block, soft sheets let the robot

@@ -5,11 +5,16 @@
 sitenav_library(sitenav_orchestrator_detector SOURCES detector.cc DEPS sitenav_proto absl::status
                 PRIVATE_DEPS absl::strings sitenav_common sitenav_image_proto opencv_core)
 
+# Map writes (value updates, depth integration) in order on a background thread.
+sitenav_library(sitenav_orchestrator_call_queue SOURCES call_queue.cc DEPS gRPC::grpc++ Threads::Threads)
+
 # The frontier and value-map policies live in the runner library, since MakePolicy (policy.cc) builds them.
 target_sources(sitenav_orchestrator_runner PRIVATE object_search_policy.cc)
-target_link_libraries(sitenav_orchestrator_runner PUBLIC sitenav_orchestrator_detector)
+target_link_libraries(sitenav_orchestrator_runner PUBLIC sitenav_orchestrator_detector
+                      PRIVATE sitenav_orchestrator_call_queue)
 
 if(SITENAV_BUILD_TESTS)
+  sitenav_test(orchestrator_call_queue_test SOURCES call_queue_test.cc DEPS sitenav_orchestrator_call_queue)
   # The VLM detector against the real sitenav-vlm binary (baseline backend).
   sitenav_test(orchestrator_detector_test SOURCES detector_test.cc
                DEPS sitenav_orchestrator_detector sitenav_test_support sitenav_proto sitenav_image_proto opencv_core)

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <future>
 #include <limits>
 #include <map>
 #include <memory>
@@ -16,6 +15,7 @@
 #include "common/geometry_proto.h"
 #include "common/status.h"
 #include "grpcpp/client_context.h"
+#include "services/orchestrator/call_queue.h"
 #include "services/orchestrator/detector.h"
 #include "services/orchestrator/expert_agent.h"
 
@@ -42,6 +42,9 @@ constexpr int kPathAttempts = 6;
 constexpr uint32_t kFrontierRefreshSteps = 4;
 // Largest pixel stride of the depth frames given to the map.
 constexpr uint32_t kMaxDepthStride = 4;
+// Frames whose map writes may wait behind the running one: how far the control loop may run ahead of the
+// mapping between two reads of the map.
+constexpr size_t kMaxQueuedFrames = 2;
 
 using PolicyActions = std::vector<v1::Action>;
 
@@ -266,7 +269,7 @@ class ObjectSearchPolicy final : public Policy {
   }
 
   void CloseMap() {
-    if (integration_.valid()) integration_.wait();  // its outcome no longer matters
+    map_writes_.Abandon();  // their outcome no longer matters
     if (!mapping_) return;
     grpc::ClientContext context;
     SetDeadline(context, map_timeout_);
@@ -299,7 +302,6 @@ class ObjectSearchPolicy final : public Policy {
     const double voxel_m = agent_.exploration().map().has_resolution_m() ? agent_.exploration().map().resolution_m() : 0.05;
     DecimateDepth(DepthStride(frame->intrinsics(), voxel_m, camera_.max_depth_m() > 0 ? camera_.max_depth_m() : 5.0),
                   &depth_only);
-    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::FrameGroundTruth truth;
     for (const v1::FrameGroundTruth& g : ground_truth) {
       if (g.camera_name() == camera_.name()) truth = g;
@@ -338,51 +340,48 @@ class ObjectSearchPolicy final : public Policy {
     }
     // Provisional failure mode, kept right if the step budget ends the episode before the next step.
     episode.result()->set_failure_mode(ProvisionalFailure(episode));
-    // Last, and in the background: the next step's simulator call runs while the mapping takes the frame's
-    // value updates, then integrates it (the value layers read the frame only, not the occupancy). Every
-    // later mapping call waits.
-    auto pending = std::make_shared<PendingIntegration>();
-    pending->value_updates = std::move(value_updates_);
+    // Last, and in the background (map_writes_): the frame's value updates, then its integration (the
+    // value layers read the frame only, not the occupancy). The control loop goes on (the next decision,
+    // the next simulator step) and waits for the writes only when it reads the map.
+    auto writes = std::make_shared<FrameWrites>();
+    writes->value_updates = std::move(value_updates_);
     value_updates_.clear();
-    for (size_t i = 0; i < pending->value_updates.size(); ++i) {
-      pending->value_contexts.push_back(std::make_unique<grpc::ClientContext>());
-      episode.Prepare(*pending->value_contexts.back(), episode.services().call_timeout);
+    for (size_t i = 0; i < writes->value_updates.size(); ++i) {
+      writes->value_contexts.push_back(std::make_unique<grpc::ClientContext>());
+      episode.Prepare(*writes->value_contexts.back(), episode.services().call_timeout);
     }
-    pending->request.set_session_id(map_id_);
-    *pending->request.mutable_frame() = std::move(depth_only);
-    pending->request.set_floor_z_m(FloorZ(episode));
-    pending->request.set_episode_time_s(observation.sim_time_s());
-    episode.Prepare(pending->context, episode.services().call_timeout);
-    integration_ = std::async(std::launch::async, [pending, mapping = episode.services().mapping] {
-      for (size_t i = 0; i < pending->value_updates.size(); ++i) {
+    writes->request.set_session_id(map_id_);
+    *writes->request.mutable_frame() = std::move(depth_only);
+    writes->request.set_floor_z_m(FloorZ(episode));
+    writes->request.set_episode_time_s(observation.sim_time_s());
+    episode.Prepare(writes->context, episode.services().call_timeout);
+    return Checked(episode, map_writes_.Push([writes, mapping = episode.services().mapping]() -> CallOutcome {
+      for (size_t i = 0; i < writes->value_updates.size(); ++i) {
         v1::UpdateValueMapResponse response;
-        pending->status = mapping->UpdateValueMap(pending->value_contexts[i].get(), pending->value_updates[i], &response);
-        if (!pending->status.ok()) return pending;
+        grpc::Status status = mapping->UpdateValueMap(writes->value_contexts[i].get(), writes->value_updates[i], &response);
+        if (!status.ok()) return {"UpdateValueMap", std::move(status)};
       }
-      pending->what = "IntegrateDepth";
-      pending->status = mapping->IntegrateDepth(&pending->context, pending->request, &pending->response);
-      return pending;
-    });
-    return absl::OkStatus();
+      v1::IntegrateDepthResponse response;
+      return {"IntegrateDepth", mapping->IntegrateDepth(&writes->context, writes->request, &response)};
+    }));
   }
 
-  struct PendingIntegration {
+  // One frame's map writes, queued on map_writes_.
+  struct FrameWrites {
     std::vector<v1::UpdateValueMapRequest> value_updates;
     std::vector<std::unique_ptr<grpc::ClientContext>> value_contexts;
     grpc::ClientContext context;
     v1::IntegrateDepthRequest request;
-    v1::IntegrateDepthResponse response;
-    const char* what = "UpdateValueMap";  // the call that set `status`
-    grpc::Status status;
   };
 
-  // Waits for the last frame's value updates and integration; a failure is the episode's error.
-  absl::Status AwaitIntegration(EpisodeContext& episode) {
-    if (!integration_.valid()) return absl::OkStatus();
-    const std::shared_ptr<PendingIntegration> done = integration_.get();
-    if (!done->status.ok()) return episode.CallFailed("mapping", done->what, done->status);
+  // A failed map write is the episode's error.
+  absl::Status Checked(EpisodeContext& episode, const std::optional<CallOutcome>& failed) {
+    if (failed) return episode.CallFailed("mapping", failed->what, failed->status);
     return absl::OkStatus();
   }
+
+  // Waits for the queued map writes (before reading the map).
+  absl::Status AwaitIntegration(EpisodeContext& episode) { return Checked(episode, map_writes_.Drain()); }
 
   v1::FailureMode ProvisionalFailure(EpisodeContext& episode) const {
     if (locked_) return locked_->false_positive ? v1::FAILURE_MODE_FALSE_POSITIVE : v1::FAILURE_MODE_UNSPECIFIED;
@@ -729,8 +728,9 @@ class ObjectSearchPolicy final : public Policy {
   // Steps since the frontiers were last computed, and how many there were.
   uint32_t since_frontiers_ = 0;
   uint32_t frontier_count_ = 0;
-  // The last frame's IntegrateDepth, running while the policy goes on.
-  std::future<std::shared_ptr<PendingIntegration>> integration_;
+  // The frames' value updates and integrations, in order, running while the policy goes on (at most
+  // kMaxQueuedFrames waiting).
+  CallQueue map_writes_{kMaxQueuedFrames};
   // This frame's value updates, not sent yet (they go with its integration).
   std::vector<v1::UpdateValueMapRequest> value_updates_;
   std::vector<Eigen::Vector3d> visited_;

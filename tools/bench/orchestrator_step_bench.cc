@@ -62,6 +62,7 @@ double Percentile(std::vector<double> v, double q) {
 struct CallSpan {
   std::thread::id thread;
   Clock::time_point start, end;
+  bool reads_map;  // GetFrontiers or GetValueMap: waits for the queued map writes first
 };
 
 // Wall time spent in each RPC method, and when each call ran.
@@ -118,7 +119,8 @@ class TimingInterceptor final : public grpc::experimental::Interceptor {
       const Clock::time_point end = Clock::now();
       std::lock_guard<std::mutex> lock(times_->mutex);
       times_->ms[method_].push_back(Ms(end - start_));
-      times_->spans.push_back({std::this_thread::get_id(), start_, end});
+      const bool reads_map = method_ == "MappingService/GetFrontiers" || method_ == "MappingService/GetValueMap";
+      times_->spans.push_back({std::this_thread::get_id(), start_, end, reads_map});
     }
     methods->Proceed();
   }
@@ -186,6 +188,9 @@ struct Sample {
   // Per step: the runner thread's RPCs, its waits for a background call (IntegrateDepth), and the rest
   // (the orchestrator's own work).
   std::vector<double> serial_rpc_ms, wait_ms, rest_ms;
+  // Steps that read the map (a frontier refresh: the runner waits for the queued map writes first) and the
+  // others.
+  std::vector<double> reading_ms, other_ms;
 };
 
 // Runs one episode and appends its steps' overhead to `sample`; `times` has its calls afterwards.
@@ -222,6 +227,10 @@ void RunEpisode(const orch::Downstream& services, const std::string& id, const v
       sample->serial_rpc_ms.push_back(serial_ms);
       sample->wait_ms.push_back(wait_ms);
       sample->rest_ms.push_back(Ms(to - from) - vlm[i] - serial_ms - wait_ms);
+      const bool reads = std::any_of(times->spans.begin(), times->spans.end(), [&, from = from, to = to](const CallSpan& c) {
+        return c.reads_map && c.start >= from && c.start < to;
+      });
+      (reads ? sample->reading_ms : sample->other_ms).push_back(Ms(to - from) - vlm[i]);
     }
   }
   ++sample->episodes;
@@ -284,12 +293,12 @@ int main(int argc, char** argv) {
   std::map<std::string, std::vector<double>> rpc_ms;
   struct Split {
     const char* label;
-    std::vector<double> serial_rpc_ms, wait_ms, rest_ms;
+    std::vector<double> serial_rpc_ms, wait_ms, rest_ms, reading_ms, other_ms;
   };
   std::vector<Split> splits;
   for (const Case& c : cases) {
     std::vector<double> medians, p90s, steps;
-    Split split{c.label, {}, {}, {}};
+    Split split{c.label, {}, {}, {}, {}, {}};
     double vlm_ms = 0.0;
     int failed = 0;
     for (int run = 0; run < runs; ++run) {
@@ -325,7 +334,8 @@ int main(int argc, char** argv) {
       p90s.push_back(Percentile(sample.step_ms, 0.9));
       steps.insert(steps.end(), sample.step_ms.begin(), sample.step_ms.end());
       for (auto [to, from] : {std::pair{&split.serial_rpc_ms, &sample.serial_rpc_ms}, std::pair{&split.wait_ms, &sample.wait_ms},
-                              std::pair{&split.rest_ms, &sample.rest_ms}}) {
+                              std::pair{&split.rest_ms, &sample.rest_ms}, std::pair{&split.reading_ms, &sample.reading_ms},
+                              std::pair{&split.other_ms, &sample.other_ms}}) {
         to->insert(to->end(), from->begin(), from->end());
       }
       vlm_ms += sample.vlm_ms;
@@ -369,6 +379,18 @@ int main(int argc, char** argv) {
                 Percentile(split.wait_ms, 0.5), Percentile(split.rest_ms, 0.5));
   }
   std::printf("(medians per step; they need not add up to the step's median)\n");
+  // The step time's spread, and the steps that read the map (frontier refreshes, which wait for the
+  // frames' queued map writes and then compute the frontiers) apart from the others.
+  std::printf("\n%-10s %8s %8s %8s %8s %8s %8s   %-22s %-22s\n", "agent", "p25 ms", "p50 ms", "p75 ms", "p90 ms",
+              "p99 ms", "max ms", "map-reading steps", "other steps");
+  for (const Split& split : splits) {
+    std::vector<double> all = split.reading_ms;
+    all.insert(all.end(), split.other_ms.begin(), split.other_ms.end());
+    std::printf("%-10s %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f   %5zu, median %7.2f   %5zu, median %7.2f\n", split.label,
+                Percentile(all, 0.25), Percentile(all, 0.5), Percentile(all, 0.75), Percentile(all, 0.9),
+                Percentile(all, 0.99), Percentile(all, 1.0), split.reading_ms.size(), Percentile(split.reading_ms, 0.5),
+                split.other_ms.size(), Percentile(split.other_ms, 0.5));
+  }
   std::printf("\nPer step: wall time between consecutive step events minus the step's VLM latency (first step of "
               "each episode left out); medians of %d runs of %d episodes per agent, at most %d steps each, "
               "objectnav_agent RGB-D 640x480, clutter layout seed 1, mapping on. Release build.\n",
