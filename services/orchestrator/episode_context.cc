@@ -67,29 +67,26 @@ absl::Status EpisodeContext::Failed(v1::EpisodeErrorReason reason, const std::st
 }
 
 absl::StatusOr<double> EpisodeContext::GeodesicDistance(const v1::Point3& from, uint32_t* nearest) {
-  grpc::ClientContext context;
-  Prepare(context, services_.call_timeout);
   v1::GetGeodesicDistanceRequest request;
   request.set_session_id(id_);
   *request.mutable_start() = from;
   for (const v1::Point3& g : goals_) *request.add_goals() = g;
   v1::GetGeodesicDistanceResponse response;
-  const grpc::Status status = services_.sim->GetGeodesicDistance(&context, request, &response);
-  if (!status.ok()) return CallFailed("sim", "GetGeodesicDistance", status);
+  SITENAV_RETURN_IF_ERROR(Call("sim", "GetGeodesicDistance", *services_.sim,
+                               &v1::SimService::StubInterface::GetGeodesicDistance, request, &response,
+                               services_.call_timeout));
   if (nearest) *nearest = response.nearest_goal_index();
   return response.reachable() ? response.distance_m() : std::numeric_limits<double>::infinity();
 }
 
 absl::StatusOr<std::vector<Eigen::Vector3d>> EpisodeContext::ShortestPath(const v1::Point3& from, const v1::Point3& to) {
-  grpc::ClientContext context;
-  Prepare(context, services_.call_timeout);
   v1::GetShortestPathRequest request;
   request.set_session_id(id_);
   *request.mutable_start() = from;
   *request.mutable_end() = to;
   v1::GetShortestPathResponse response;
-  const grpc::Status status = services_.sim->GetShortestPath(&context, request, &response);
-  if (!status.ok()) return CallFailed("sim", "GetShortestPath", status);
+  SITENAV_RETURN_IF_ERROR(Call("sim", "GetShortestPath", *services_.sim, &v1::SimService::StubInterface::GetShortestPath,
+                               request, &response, services_.call_timeout));
   std::vector<Eigen::Vector3d> path;
   if (!response.reachable()) return path;
   for (const v1::Point3& p : response.path().points()) path.push_back(FromProto(p));
@@ -105,12 +102,8 @@ absl::StatusOr<v1::StepResponse> EpisodeContext::Step(const std::vector<v1::Acti
   if (observe) *request.mutable_observation() = *observe;
   request.set_include_ground_truth(ground_truth);
   v1::StepResponse response;
-  {
-    grpc::ClientContext context;
-    Prepare(context, services_.call_timeout);
-    const grpc::Status status = services_.sim->Step(&context, request, &response);
-    if (!status.ok()) return CallFailed("sim", "Step", status);
-  }
+  SITENAV_RETURN_IF_ERROR(
+      Call("sim", "Step", *services_.sim, &v1::SimService::StubInterface::Step, request, &response, services_.call_timeout));
   const uint32_t index = state_.step_count();
   state_ = response.state();
   SITENAV_ASSIGN_OR_RETURN(const double distance_m, GeodesicDistance(state_.pose().position()));

@@ -22,6 +22,7 @@
 #include "Eigen/Core"
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
+#include "grpcpp/client_context.h"
 #include "services/orchestrator/episode_metrics.h"
 #include "sitenav/v1/bim.grpc.pb.h"
 #include "sitenav/v1/mapping.grpc.pb.h"
@@ -30,11 +31,6 @@
 #include "sitenav/v1/sim.grpc.pb.h"
 #include "sitenav/v1/trigger.grpc.pb.h"
 #include "sitenav/v1/vlm.grpc.pb.h"
-
-namespace grpc {
-class ClientContext;
-class Status;
-}  // namespace grpc
 
 namespace sitenav::orchestrator {
 
@@ -86,6 +82,20 @@ class EpisodeContext {
   void Prepare(grpc::ClientContext& context, absl::Duration timeout) const;
   // Records a failed call as the episode's error and returns a status naming it.
   absl::Status CallFailed(const std::string& service, const std::string& what, const grpc::Status& status);
+  // One blocking call with Prepare's deadline; a failure is recorded as CallFailed(service, what, ...).
+  //   SITENAV_RETURN_IF_ERROR(episode.Call("sim", "Render", *episode.services().sim,
+  //                                        &v1::SimService::StubInterface::Render, request, &response,
+  //                                        episode.services().call_timeout));
+  template <typename Stub, typename Request, typename Response>
+  absl::Status Call(const char* service, const char* what, Stub& stub,
+                    grpc::Status (Stub::*method)(grpc::ClientContext*, const Request&, Response*),
+                    const Request& request, Response* response, absl::Duration timeout) {
+    grpc::ClientContext context;
+    Prepare(context, timeout);
+    const grpc::Status status = (stub.*method)(&context, request, response);
+    if (!status.ok()) return CallFailed(service, what, status);
+    return absl::OkStatus();
+  }
   // Records an error without a service (invalid episode, time-out).
   absl::Status Failed(v1::EpisodeErrorReason reason, const std::string& message);
   bool failed() const { return result_->has_error(); }

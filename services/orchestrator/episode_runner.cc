@@ -155,11 +155,9 @@ class EpisodeRunner::Impl {
     observe->add_modalities(v1::MODALITY_DEPTH);
     observe->set_rgb_encoding(v1::IMAGE_ENCODING_PNG);
     observe->set_depth_encoding(v1::IMAGE_ENCODING_DEPTH_F32_M);
-    grpc::ClientContext context;
-    episode_.Prepare(context, services().call_timeout);
     v1::RenderResponse response;
-    const grpc::Status status = services().sim->Render(&context, request, &response);
-    if (!status.ok()) return episode_.CallFailed("sim", "Render", status);
+    SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "Render", *services().sim, &v1::SimService::StubInterface::Render, request,
+                                          &response, services().call_timeout));
     for (v1::CameraFrame& frame : *response.mutable_observation()->mutable_frames()) {
       if (frame.camera_name() != recording_camera_) continue;
       frame_.rgb = std::move(*frame.mutable_rgb());
@@ -220,15 +218,14 @@ class EpisodeRunner::Impl {
         return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE,
                                "spec.instruction: parsing it needs the planner service");
       }
-      grpc::ClientContext context;
-      episode_.Prepare(context, services().call_timeout);
       v1::ParseInstructionRequest request;
       request.set_building_id(spec().building_id());
       request.set_instruction(spec().instruction());
       request.set_default_start_code(start_code);
       v1::ParseInstructionResponse response;
-      const grpc::Status status = services().planner->ParseInstruction(&context, request, &response);
-      if (!status.ok()) return episode_.CallFailed("planner", "ParseInstruction", status);
+      SITENAV_RETURN_IF_ERROR(episode_.Call("planner", "ParseInstruction", *services().planner,
+                                            &v1::PlannerService::StubInterface::ParseInstruction, request, &response,
+                                            services().call_timeout));
       if (response.outcome() != v1::PARSE_OUTCOME_RESOLVED) {
         episode_.EndWithoutRoute(absl::StrCat("instruction: ", response.message()));
         return absl::OkStatus();
@@ -243,14 +240,12 @@ class EpisodeRunner::Impl {
     if (spec().building_id().empty()) {
       return episode_.Failed(v1::EPISODE_ERROR_REASON_INVALID_EPISODE, "spec.building_id: an inspection needs a building");
     }
-    grpc::ClientContext context;
-    episode_.Prepare(context, services().call_timeout);
     v1::GetBuildingRequest request;
     request.set_building_id(spec().building_id());
     request.set_view(v1::RESOURCE_VIEW_FULL);
     v1::GetBuildingResponse response;
-    const grpc::Status status = services().bim->GetBuilding(&context, request, &response);
-    if (!status.ok()) return episode_.CallFailed("bim", "GetBuilding", status);
+    SITENAV_RETURN_IF_ERROR(episode_.Call("bim", "GetBuilding", *services().bim, &v1::BimService::StubInterface::GetBuilding,
+                                          request, &response, services().call_timeout));
     for (const v1::Space& space : response.building().spaces()) {
       if (space.place().code() == start_code) places->start_centre = space.centre();
       if (space.place().code() == target_code) places->target_centre = space.centre();
@@ -271,8 +266,6 @@ class EpisodeRunner::Impl {
   }
 
   absl::Status OpenSession() {
-    grpc::ClientContext context;
-    episode_.Prepare(context, services().session_timeout);
     v1::CreateSimSessionRequest request;
     request.set_session_id(episode_.episode_id());
     if (!spec().building_id().empty()) {
@@ -291,8 +284,9 @@ class EpisodeRunner::Impl {
     *request.mutable_clutter() = spec().clutter();
     *request.mutable_placements() = spec().placements();
     v1::CreateSimSessionResponse response;
-    const grpc::Status status = services().sim->CreateSimSession(&context, request, &response);
-    if (!status.ok()) return episode_.CallFailed("sim", "CreateSimSession", status);
+    SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "CreateSimSession", *services().sim,
+                                          &v1::SimService::StubInterface::CreateSimSession, request, &response,
+                                          services().session_timeout));
     session_open_ = true;
     const v1::RobotProfile& profile = response.session().profile();
     uint32_t max_steps = spec().has_max_steps() ? spec().max_steps() : profile.default_max_steps();
@@ -307,11 +301,10 @@ class EpisodeRunner::Impl {
   // the navigation cameras, and a recording needs depth; the seeds' quadruped front camera is RGB only, so
   // they are added to it.
   absl::StatusOr<v1::RobotProfile> ProfileWithDepth(const std::string& name) {
-    grpc::ClientContext context;
-    episode_.Prepare(context, services().call_timeout);
     v1::ListRobotProfilesResponse response;
-    const grpc::Status status = services().sim->ListRobotProfiles(&context, v1::ListRobotProfilesRequest(), &response);
-    if (!status.ok()) return episode_.CallFailed("sim", "ListRobotProfiles", status);
+    SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "ListRobotProfiles", *services().sim,
+                                          &v1::SimService::StubInterface::ListRobotProfiles, v1::ListRobotProfilesRequest(),
+                                          &response, services().call_timeout));
     for (v1::RobotProfile& profile : *response.mutable_profiles()) {
       if (profile.name() != name) continue;
       for (v1::CameraSpec& camera : *profile.mutable_cameras()) {
@@ -346,11 +339,9 @@ class EpisodeRunner::Impl {
     }
     request.set_snap_to_navmesh(true);
     request.set_reset_world(true);
-    grpc::ClientContext context;
-    episode_.Prepare(context, services().call_timeout);
     v1::PlaceRobotResponse response;
-    const grpc::Status status = services().sim->PlaceRobot(&context, request, &response);
-    if (!status.ok()) return episode_.CallFailed("sim", "PlaceRobot", status);
+    SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "PlaceRobot", *services().sim, &v1::SimService::StubInterface::PlaceRobot,
+                                          request, &response, services().call_timeout));
     episode_.SetState(response.state());
     return absl::OkStatus();
   }
@@ -363,42 +354,39 @@ class EpisodeRunner::Impl {
     const bool given = !episode_.goals().empty();
     if (!given && places.target_centre) candidates.push_back(*places.target_centre);
     if (!given && !spec().object_category().empty()) {
-      grpc::ClientContext context;
-      episode_.Prepare(context, services().call_timeout);
       v1::ListObjectInstancesRequest request;
       request.set_session_id(episode_.episode_id());
       request.add_categories(spec().object_category());
       v1::ListObjectInstancesResponse response;
-      const grpc::Status status = services().sim->ListObjectInstances(&context, request, &response);
-      if (!status.ok()) return episode_.CallFailed("sim", "ListObjectInstances", status);
+      SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "ListObjectInstances", *services().sim,
+                                            &v1::SimService::StubInterface::ListObjectInstances, request, &response,
+                                            services().call_timeout));
       for (const v1::ObjectInstance& instance : response.instances()) candidates.push_back(instance.position());
     }
     if (!candidates.empty()) {
-      grpc::ClientContext context;
-      episode_.Prepare(context, services().call_timeout);
       v1::SnapToNavmeshRequest request;
       request.set_session_id(episode_.episode_id());
       for (const v1::Point3& p : candidates) *request.add_points() = p;
       request.set_max_distance_m(3.0);
       v1::SnapToNavmeshResponse response;
-      const grpc::Status status = services().sim->SnapToNavmesh(&context, request, &response);
-      if (!status.ok()) return episode_.CallFailed("sim", "SnapToNavmesh", status);
+      SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "SnapToNavmesh", *services().sim,
+                                            &v1::SimService::StubInterface::SnapToNavmesh, request, &response,
+                                            services().call_timeout));
       for (const v1::SnappedPoint& p : response.points()) {
         if (p.found()) episode_.AddGoal(p.point());
       }
     }
     if (episode_.goals().empty() && !episode_.target_code().empty()) {
       // A space whose centre is far from its floor's navigable part (an L-shaped room): any point of it.
-      grpc::ClientContext context;
-      episode_.Prepare(context, services().call_timeout);
       v1::SampleNavigablePointsRequest request;
       request.set_session_id(episode_.episode_id());
       request.set_count(1);
       request.set_seed(spec().seed());
       request.add_space_codes(episode_.target_code());
       v1::SampleNavigablePointsResponse response;
-      const grpc::Status status = services().sim->SampleNavigablePoints(&context, request, &response);
-      if (!status.ok()) return episode_.CallFailed("sim", "SampleNavigablePoints", status);
+      SITENAV_RETURN_IF_ERROR(episode_.Call("sim", "SampleNavigablePoints", *services().sim,
+                                            &v1::SimService::StubInterface::SampleNavigablePoints, request, &response,
+                                            services().call_timeout));
       for (const v1::SnappedPoint& p : response.points()) episode_.AddGoal(p.point());
     }
     if (episode_.goals().empty()) {

@@ -128,8 +128,6 @@ absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
     // The VLM's frames.
     observe_.add_modalities(v1::MODALITY_RGB);
     observe_.set_rgb_encoding(v1::IMAGE_ENCODING_JPEG);
-    grpc::ClientContext context;
-    episode.Prepare(context, services_.call_timeout);
     v1::CreateTriggerSessionRequest request;
     request.set_session_id(session_);
     v1::TriggerConfig* config = request.mutable_config();
@@ -137,29 +135,27 @@ absl::Status LandAirPolicy::Start(EpisodeContext& episode) {
     *config->mutable_energy() = episode.profile().energy();
     config->set_initial_mode(v1::LOCOMOTION_MODE_LAND);
     v1::CreateTriggerSessionResponse response;
-    const grpc::Status status = services_.trigger->CreateTriggerSession(&context, request, &response);
-    if (!status.ok()) return episode.CallFailed("trigger", "CreateTriggerSession", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "CreateTriggerSession", *services_.trigger,
+                                         &v1::TriggerService::StubInterface::CreateTriggerSession, request,
+                                         &response, services_.call_timeout));
     trigger_open_ = true;
   }
   {
-    grpc::ClientContext context;
-    episode.Prepare(context, services_.call_timeout);
     v1::CreateMapSessionRequest request;
     request.set_session_id(session_);
     request.mutable_config()->set_resolution_m(kMapResolutionM);
     v1::CreateMapSessionResponse response;
-    const grpc::Status status = services_.mapping->CreateMapSession(&context, request, &response);
-    if (!status.ok()) return episode.CallFailed("mapping", "CreateMapSession", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "CreateMapSession", *services_.mapping,
+                                         &v1::MappingService::StubInterface::CreateMapSession, request, &response,
+                                         services_.call_timeout));
     map_open_ = true;
   }
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::RenderRequest request;
   request.set_session_id(session_);
   *request.mutable_observation() = observe_;
   v1::RenderResponse response;
-  const grpc::Status status = services_.sim->Render(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("sim", "Render", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("sim", "Render", *services_.sim, &v1::SimService::StubInterface::Render, request,
+                                       &response, services_.call_timeout));
   KeepFrame(response.observation());
   if (latest_) SITENAV_RETURN_IF_ERROR(Integrate(episode, *latest_));
   return absl::OkStatus();
@@ -278,14 +274,13 @@ absl::Status LandAirPolicy::PlanAndEvaluate(EpisodeContext& episode) {
   }
   if (verdict.clear) {
     // Traversable: clear the obstacle from the map (seed 002 eq. 4) and replan on land.
-    grpc::ClientContext context;
-    episode.Prepare(context, services_.call_timeout);
     v1::ApplyTraversabilityRequest apply;
     apply.set_session_id(session_);
     *apply.mutable_update() = *verdict.clear;
     v1::ApplyTraversabilityResponse applied;
-    const grpc::Status status = services_.mapping->ApplyTraversability(&context, apply, &applied);
-    if (!status.ok()) return episode.CallFailed("mapping", "ApplyTraversability", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "ApplyTraversability", *services_.mapping,
+                                         &v1::MappingService::StubInterface::ApplyTraversability, apply, &applied,
+                                         services_.call_timeout));
     SITENAV_RETURN_IF_ERROR(Optimize(episode).status());
     resumed_ = true;
     return absl::OkStatus();
@@ -323,13 +318,10 @@ absl::StatusOr<LandAirPolicy::Verdict> LandAirPolicy::AskTrigger(EpisodeContext&
   *request.mutable_latest_frame() = *latest_;
   request.mutable_latest_frame()->clear_rgb();
   v1::EvaluateTrajectoryResponse response;
-  {
-    grpc::ClientContext context;
-    // The trigger waits for the VLM while the robot stands braked.
-    episode.Prepare(context, services_.vlm_timeout);
-    const grpc::Status status = services_.trigger->EvaluateTrajectory(&context, request, &response);
-    if (!status.ok()) return episode.CallFailed("trigger", "EvaluateTrajectory", status);
-  }
+  // The trigger waits for the VLM while the robot stands braked.
+  SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "EvaluateTrajectory", *services_.trigger,
+                                       &v1::TriggerService::StubInterface::EvaluateTrajectory, request, &response,
+                                       services_.vlm_timeout));
   braked_s_ += response.braked_time_s();
   if (response.event() || response.has_vlm_call()) {
     v1::TriggerDecisionRecord* record = episode.pending_step()->mutable_trigger();
@@ -411,13 +403,12 @@ LandAirPolicy::Verdict LandAirPolicy::JudgeFromGroundTruth(EpisodeContext& episo
 }
 
 absl::Status LandAirPolicy::ReadSoftObstacles(EpisodeContext& episode) {
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::ListObjectInstancesRequest request;
   request.set_session_id(session_);
   v1::ListObjectInstancesResponse response;
-  const grpc::Status status = services_.sim->ListObjectInstances(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("sim", "ListObjectInstances", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("sim", "ListObjectInstances", *services_.sim,
+                                       &v1::SimService::StubInterface::ListObjectInstances, request, &response,
+                                       services_.call_timeout));
   for (const v1::ObjectInstance& instance : response.instances()) {
     if (!instance.soft() || !instance.has_bounds()) continue;
     soft_.push_back(instance);
@@ -438,8 +429,6 @@ absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeCon
   const v1::Point3& goal = episode.goals()[std::min<size_t>(nearest, episode.goals().size() - 1)];
   v1::GetOccupancyGridResponse grid;
   {
-    grpc::ClientContext context;
-    episode.Prepare(context, services_.call_timeout);
     v1::GetOccupancyGridRequest request;
     request.set_session_id(session_);
     request.mutable_region()->set_floor_z_m(start.z_m());
@@ -452,8 +441,9 @@ absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeCon
     request.mutable_band()->set_min_height_m(kBandMinM);
     request.mutable_band()->set_max_height_m(kFlightCeilingM);
     request.set_include_obstacle_top_height(true);
-    const grpc::Status status = services_.mapping->GetOccupancyGrid(&context, request, &grid);
-    if (!status.ok()) return episode.CallFailed("mapping", "GetOccupancyGrid", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "GetOccupancyGrid", *services_.mapping,
+                                         &v1::MappingService::StubInterface::GetOccupancyGrid, request, &grid,
+                                         services_.call_timeout));
   }
   // Unknown space is planned through as free (it is mapped before the robot gets there).
   for (char& cost : *grid.mutable_grid()->mutable_costs()) {
@@ -471,8 +461,6 @@ absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeCon
       if (i < static_cast<size_t>(tops.values_size())) tops.set_values(static_cast<int>(i), std::numeric_limits<float>::quiet_NaN());
     });
   }
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::OptimizeTrajectoryRequest request;
   *request.mutable_grid() = grid.grid();
   *request.mutable_obstacle_top_height_m() = grid.obstacle_top_height_m();
@@ -482,16 +470,15 @@ absl::StatusOr<std::optional<v1::Trajectory>> LandAirPolicy::Optimize(EpisodeCon
   request.mutable_inflation()->set_inscribed_radius_m(episode.profile().body_radius_m());
   *request.mutable_energy() = episode.profile().energy();
   v1::OptimizeTrajectoryResponse response;
-  const grpc::Status status = services_.planner->OptimizeTrajectory(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("planner", "OptimizeTrajectory", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("planner", "OptimizeTrajectory", *services_.planner,
+                                       &v1::PlannerService::StubInterface::OptimizeTrajectory, request, &response,
+                                       services_.call_timeout));
   const bool usable = response.outcome() == v1::TRAJECTORY_OUTCOME_SUCCEEDED || response.outcome() == v1::TRAJECTORY_OUTCOME_TIMEOUT;
   if (!usable || response.trajectory().segments().empty()) return std::optional<v1::Trajectory>();
   return std::optional<v1::Trajectory>(std::move(*response.mutable_trajectory()));
 }
 
 absl::Status LandAirPolicy::Integrate(EpisodeContext& episode, const v1::CameraFrame& frame) {
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::IntegrateDepthRequest request;
   request.set_session_id(session_);
   *request.mutable_frame() = frame;
@@ -500,14 +487,11 @@ absl::Status LandAirPolicy::Integrate(EpisodeContext& episode, const v1::CameraF
   request.set_floor_z_m(Ground(episode).z_m());
   request.set_episode_time_s(EpisodeTime(episode));
   v1::IntegrateDepthResponse response;
-  const grpc::Status status = services_.mapping->IntegrateDepth(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("mapping", "IntegrateDepth", status);
-  return absl::OkStatus();
+  return episode.Call("mapping", "IntegrateDepth", *services_.mapping, &v1::MappingService::StubInterface::IntegrateDepth,
+                      request, &response, services_.call_timeout);
 }
 
 absl::Status LandAirPolicy::Report(EpisodeContext& episode, double distance_m) {
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::ReportProgressRequest request;
   request.set_session_id(session_);
   request.set_step_index(episode.state().step_count());
@@ -519,20 +503,20 @@ absl::Status LandAirPolicy::Report(EpisodeContext& episode, double distance_m) {
   for (v1::Image& frame : unreported_frames_) *request.add_frames() = std::move(frame);
   unreported_frames_.clear();
   v1::ReportProgressResponse response;
-  const grpc::Status status = services_.trigger->ReportProgress(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("trigger", "ReportProgress", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "ReportProgress", *services_.trigger,
+                                       &v1::TriggerService::StubInterface::ReportProgress, request, &response,
+                                       services_.call_timeout));
   resumed_ = false;
   return absl::OkStatus();
 }
 
 absl::Status LandAirPolicy::RecordTriggerCounters(EpisodeContext& episode) {
-  grpc::ClientContext context;
-  episode.Prepare(context, services_.call_timeout);
   v1::GetTriggerSessionRequest request;
   request.set_session_id(session_);
   v1::GetTriggerSessionResponse response;
-  const grpc::Status status = services_.trigger->GetTriggerSession(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("trigger", "GetTriggerSession", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "GetTriggerSession", *services_.trigger,
+                                       &v1::TriggerService::StubInterface::GetTriggerSession, request, &response,
+                                       services_.call_timeout));
   const v1::TriggerCounters& counters = response.session().counters();
   v1::EpisodeMetrics* metrics = episode.result()->mutable_metrics();
   metrics->set_vlm_calls(static_cast<uint32_t>(counters.vlm_calls()));

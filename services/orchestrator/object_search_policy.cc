@@ -95,17 +95,6 @@ v1::Action ToAction(DiscreteAction action) {
   return kActions[static_cast<int>(action)];
 }
 
-template <typename Stub, typename Request, typename Response>
-absl::Status Call(EpisodeContext& episode, const char* service, const char* what, Stub& stub,
-                  grpc::Status (Stub::*method)(grpc::ClientContext*, const Request&, Response*), const Request& request,
-                  Response* response, absl::Duration timeout) {
-  grpc::ClientContext context;
-  episode.Prepare(context, timeout);
-  const grpc::Status status = (stub.*method)(&context, request, response);
-  if (!status.ok()) return episode.CallFailed(service, what, status);
-  return absl::OkStatus();
-}
-
 // Something the agent may head for: a frontier midpoint or a closed openable object.
 struct Waypoint {
   Eigen::Vector3d point;
@@ -149,7 +138,7 @@ class ObjectSearchPolicy final : public Policy {
     *request.mutable_observation() = observe_;
     request.set_include_ground_truth(true);
     v1::RenderResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "Render", *episode.services().sim, &v1::SimService::StubInterface::Render,
+    SITENAV_RETURN_IF_ERROR(episode.Call("sim", "Render", *episode.services().sim, &v1::SimService::StubInterface::Render,
                                  request, &response, episode.services().call_timeout));
     return Observe(episode, response.observation(), response.ground_truth());
   }
@@ -174,7 +163,7 @@ class ObjectSearchPolicy final : public Policy {
     v1::GetSimSessionRequest request;
     request.set_session_id(episode.episode_id());
     v1::GetSimSessionResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "GetSimSession", *episode.services().sim,
+    SITENAV_RETURN_IF_ERROR(episode.Call("sim", "GetSimSession", *episode.services().sim,
                                  &v1::SimService::StubInterface::GetSimSession, request, &response,
                                  episode.services().call_timeout));
     for (const v1::SemanticClass& c : response.session().world().classes()) {
@@ -214,7 +203,7 @@ class ObjectSearchPolicy final : public Policy {
       v1::ListObjectInstancesRequest list;
       list.set_session_id(episode.episode_id());
       v1::ListObjectInstancesResponse instances;
-      SITENAV_RETURN_IF_ERROR(Call(episode, "sim", "ListObjectInstances", *episode.services().sim,
+      SITENAV_RETURN_IF_ERROR(episode.Call("sim", "ListObjectInstances", *episode.services().sim,
                                    &v1::SimService::StubInterface::ListObjectInstances, list, &instances,
                                    episode.services().call_timeout));
       for (const v1::ObjectInstance& i : instances.instances()) {
@@ -233,7 +222,7 @@ class ObjectSearchPolicy final : public Policy {
       options->set_episode_id(episode.episode_id());
       options->set_step_index(episode.steps_done());
       v1::DetectTargetResponse response;
-      SITENAV_RETURN_IF_ERROR(Call(episode, "vlm", "DetectTarget", *episode.services().vlm,
+      SITENAV_RETURN_IF_ERROR(episode.Call("vlm", "DetectTarget", *episode.services().vlm,
                                    &v1::VlmService::StubInterface::DetectTarget, request, &response,
                                    episode.services().vlm_timeout));
       episode.RecordVlmCall(response.call());
@@ -256,7 +245,7 @@ class ObjectSearchPolicy final : public Policy {
     request.set_session_id(episode.episode_id());
     *request.mutable_config() = agent_.exploration().map();
     v1::CreateMapSessionResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "CreateMapSession", *episode.services().mapping,
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "CreateMapSession", *episode.services().mapping,
                                  &v1::MappingService::StubInterface::CreateMapSession, request, &response,
                                  episode.services().call_timeout));
     mapping_ = episode.services().mapping;
@@ -416,7 +405,7 @@ class ObjectSearchPolicy final : public Policy {
     request.set_target(target_);
     request.set_prompt(v1::RELEVANCE_PROMPT_SCENE_TARGET);
     v1::ScoreRelevanceResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "vlm", "ScoreRelevance", *episode.services().vlm,
+    SITENAV_RETURN_IF_ERROR(episode.Call("vlm", "ScoreRelevance", *episode.services().vlm,
                                  &v1::VlmService::StubInterface::ScoreRelevance, request, &response,
                                  episode.services().vlm_timeout));
     episode.RecordVlmCall(response.call());
@@ -633,7 +622,7 @@ class ObjectSearchPolicy final : public Policy {
     request.set_value_source(value_source_);
     *request.mutable_fusion() = agent_.exploration().fusion();
     v1::GetFrontiersResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "GetFrontiers", *episode.services().mapping,
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "GetFrontiers", *episode.services().mapping,
                                  &v1::MappingService::StubInterface::GetFrontiers, request, &response,
                                  episode.services().call_timeout));
     frontier_count_ = static_cast<uint32_t>(response.frontiers_size());
@@ -670,7 +659,7 @@ class ObjectSearchPolicy final : public Policy {
     *request.mutable_robot_position() = episode.state().pose().position();
     *request.mutable_fusion() = agent_.exploration().fusion();
     v1::GetValueMapResponse response;
-    SITENAV_RETURN_IF_ERROR(Call(episode, "mapping", "GetValueMap", *episode.services().mapping,
+    SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "GetValueMap", *episode.services().mapping,
                                  &v1::MappingService::StubInterface::GetValueMap, request, &response,
                                  episode.services().call_timeout));
     double best = 0.0;

@@ -3,7 +3,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
-#include "grpcpp/client_context.h"
+#include "common/status.h"
 
 namespace sitenav::orchestrator {
 namespace {
@@ -34,15 +34,14 @@ absl::Status PlanInspectionRoute(EpisodeContext& episode) {
 
   v1::PlanRoutesResponse planned;
   {
-    grpc::ClientContext context;
-    episode.Prepare(context, services.call_timeout);
     v1::PlanRoutesRequest request;
     request.set_building_id(episode.spec().building_id());
     request.set_start_code(episode.start_code());
     request.set_target_code(episode.target_code());
     request.set_k(config.has_candidate_count() ? config.candidate_count() : kDefaultCandidates);
-    const grpc::Status status = services.planner->PlanRoutes(&context, request, &planned);
-    if (!status.ok()) return episode.CallFailed("planner", "PlanRoutes", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("planner", "PlanRoutes", *services.planner,
+                                         &v1::PlannerService::StubInterface::PlanRoutes, request, &planned,
+                                         services.call_timeout));
   }
   if (planned.outcome() == v1::ROUTE_PLAN_OUTCOME_NO_ROUTE || planned.candidates().empty()) {
     episode.EndWithoutRoute(absl::StrCat("planner: ", planned.message().empty() ? "no route" : planned.message()));
@@ -52,16 +51,15 @@ absl::Status PlanInspectionRoute(EpisodeContext& episode) {
 
   v1::ChooseRouteResponse chosen;
   {
-    grpc::ClientContext context;
-    episode.Prepare(context, services.vlm_timeout);
     v1::ChooseRouteRequest request;
     request.set_building_id(episode.spec().building_id());
     request.set_instruction(instruction);
     *request.mutable_candidates() = planned.candidates();
     request.set_preference(preference);
     request.set_vlm_backend(episode.agent().vlm().backend());
-    const grpc::Status status = services.planner->ChooseRoute(&context, request, &chosen);
-    if (!status.ok()) return episode.CallFailed("planner", "ChooseRoute", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("planner", "ChooseRoute", *services.planner,
+                                         &v1::PlannerService::StubInterface::ChooseRoute, request, &chosen,
+                                         services.vlm_timeout));
   }
   if (chosen.chosen_index() >= static_cast<uint32_t>(planned.candidates_size())) {
     return episode.Failed(v1::EPISODE_ERROR_REASON_DOWNSTREAM_ERROR,
@@ -74,16 +72,15 @@ absl::Status PlanInspectionRoute(EpisodeContext& episode) {
 
   v1::DescribeRouteResponse described;
   {
-    grpc::ClientContext context;
-    episode.Prepare(context, services.vlm_timeout);
     v1::DescribeRouteRequest request;
     request.set_building_id(episode.spec().building_id());
     request.set_instruction(instruction);
     *request.mutable_route() = planned.candidates(static_cast<int>(chosen.chosen_index()));
     request.set_preference(preference);
     request.set_vlm_backend(episode.agent().vlm().backend());
-    const grpc::Status status = services.planner->DescribeRoute(&context, request, &described);
-    if (!status.ok()) return episode.CallFailed("planner", "DescribeRoute", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("planner", "DescribeRoute", *services.planner,
+                                         &v1::PlannerService::StubInterface::DescribeRoute, request, &described,
+                                         services.vlm_timeout));
   }
   plan->set_global_description(described.global_description());
   *plan->mutable_subtasks() = described.subtasks();

@@ -248,29 +248,26 @@ absl::Status VlmPolicy::Start(EpisodeContext& episode) {
     if (has.empty() || std::find(has.begin(), has.end(), m) != has.end()) observe_.add_modalities(m);
   }
   SITENAV_RETURN_IF_ERROR(OpenTrigger(episode));
-  grpc::ClientContext context;
-  episode.Prepare(context, episode.services().call_timeout);
   v1::RenderRequest request;
   request.set_session_id(episode.episode_id());
   *request.mutable_observation() = observe_;
   v1::RenderResponse response;
-  const grpc::Status status = episode.services().sim->Render(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("sim", "Render", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("sim", "Render", *episode.services().sim, &v1::SimService::StubInterface::Render,
+                                       request, &response, episode.services().call_timeout));
   KeepFrame(response.observation());
   return absl::OkStatus();
 }
 
 absl::Status VlmPolicy::OpenTrigger(EpisodeContext& episode) {
   if (!episode.services().trigger) return absl::OkStatus();
-  grpc::ClientContext context;
-  episode.Prepare(context, episode.services().call_timeout);
   v1::CreateTriggerSessionRequest request;
   request.set_session_id(episode.episode_id());
   *request.mutable_config() = episode.agent().trigger();
   *request.mutable_config()->mutable_query_policy() = config_.query_policy();
   v1::CreateTriggerSessionResponse response;
-  const grpc::Status status = episode.services().trigger->CreateTriggerSession(&context, request, &response);
-  if (!status.ok()) return episode.CallFailed("trigger", "CreateTriggerSession", status);
+  SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "CreateTriggerSession", *episode.services().trigger,
+                                       &v1::TriggerService::StubInterface::CreateTriggerSession, request, &response,
+                                       episode.services().call_timeout));
   trigger_ = episode.services().trigger;
   trigger_session_ = episode.episode_id();
   trigger_timeout_ = episode.services().call_timeout;
@@ -305,8 +302,6 @@ v1::Point3 VlmPolicy::LocalGoal(const EpisodeContext& episode) {
 
 absl::StatusOr<v1::VlmQueryCause> VlmPolicy::QueryCause(EpisodeContext& episode, double local_goal_m) {
   if (trigger_) {
-    grpc::ClientContext context;
-    episode.Prepare(context, episode.services().call_timeout);
     v1::ShouldQueryVlmRequest request;
     request.set_session_id(trigger_session_);
     request.set_step_index(episode.steps_done());
@@ -315,8 +310,9 @@ absl::StatusOr<v1::VlmQueryCause> VlmPolicy::QueryCause(EpisodeContext& episode,
     request.set_collided(collided_);
     request.set_distance_to_local_goal_m(local_goal_m);
     v1::ShouldQueryVlmResponse response;
-    const grpc::Status status = trigger_->ShouldQueryVlm(&context, request, &response);
-    if (!status.ok()) return episode.CallFailed("trigger", "ShouldQueryVlm", status);
+    SITENAV_RETURN_IF_ERROR(episode.Call("trigger", "ShouldQueryVlm", *trigger_,
+                                         &v1::TriggerService::StubInterface::ShouldQueryVlm, request, &response,
+                                         episode.services().call_timeout));
     if (response.query()) return response.cause();
     // Nothing left to execute: the agent has to ask whatever the trigger thinks.
     return queued_.empty() ? v1::VLM_QUERY_CAUSE_ACTIONS_EXHAUSTED : v1::VLM_QUERY_CAUSE_NOT_NEEDED;
