@@ -388,6 +388,7 @@ ActionOutcome MotionModel::Step(Action action, RobotState* state) const {
   (flew ? state->air_energy_j : state->land_energy_j) +=
       out.duration_s * (flew ? profile_.energy.air_power_w : profile_.energy.land_power_w);
   state->distance_m += out.moved_m;
+  (flew ? state->air_distance_m : state->land_distance_m) += out.moved_m;
   state->collided = out.collided;
   ++state->step_count;
   if (out.collided) ++state->collision_count;

@@ -65,6 +65,8 @@ struct RobotState {
   double sim_time_s = 0.0;
   double land_time_s = 0.0;
   double air_time_s = 0.0;
+  double land_distance_m = 0.0;  // the part of distance_m moved on land
+  double air_distance_m = 0.0;   // the part moved in the air (take-off and landing included)
   uint32_t mode_switches = 0;
   double land_energy_j = 0.0;
   double air_energy_j = 0.0;

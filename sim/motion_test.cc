@@ -258,6 +258,10 @@ TEST(MotionTest, LandAirRobotFliesOverABoxItCannotDriveThrough) {
   // Air time: take-off, ascend, descend, 10 steps, landing from 1.5 m.
   const double air_s = (1.5 + 0.25 + 0.25 + 1.5) / 0.5 + 10 * 0.25 / 1.0;
   EXPECT_NEAR(state.air_time_s, air_s, 0.02);
+  // Distance per mode: the drive up to the box on land, the flight (10 steps of 0.25 m at least) in the air.
+  EXPECT_NEAR(state.land_distance_m, 2.5 - 0.3, 0.01);
+  EXPECT_GE(state.air_distance_m, 10 * 0.25 - 1e-6);
+  EXPECT_NEAR(state.land_distance_m + state.air_distance_m, state.distance_m, 1e-9);
 }
 
 TEST(MotionTest, TakeOffStopsUnderTheCeilingAndLandingSetsDownOnWhatIsBelow) {

@@ -316,6 +316,8 @@ absl::StatusOr<SessionState> SimSession::Place(const PlaceRequest& request) {
     r.sim_time_s = p.sim_time_s;
     r.land_time_s = p.land_time_s;
     r.air_time_s = p.air_time_s;
+    r.land_distance_m = p.land_distance_m;
+    r.air_distance_m = p.air_distance_m;
     r.mode_switches = p.mode_switches;
     r.land_energy_j = p.land_energy_j;
     r.air_energy_j = p.air_energy_j;

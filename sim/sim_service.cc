@@ -63,12 +63,14 @@ v1::RobotState StateProto(const SessionState& s, const RobotProfile& profile) {
     v1::ModeUsage* land = energy->add_modes();
     land->set_mode(v1::LOCOMOTION_MODE_LAND);
     land->set_time_s(s.robot.land_time_s);
+    land->set_distance_m(s.robot.land_distance_m);
     land->set_energy_j(s.robot.land_energy_j);
   }
   if (s.robot.air_time_s > 0) {
     v1::ModeUsage* air = energy->add_modes();
     air->set_mode(v1::LOCOMOTION_MODE_AIR);
     air->set_time_s(s.robot.air_time_s);
+    air->set_distance_m(s.robot.air_distance_m);
     air->set_energy_j(s.robot.air_energy_j);
   }
   energy->set_total_energy_j(s.robot.energy_j());

@@ -135,6 +135,13 @@ double AirEnergy(const v1::EnergyAccount& account) {
   return 0.0;
 }
 
+double ModeDistance(const v1::EnergyAccount& account, v1::LocomotionMode mode) {
+  for (const v1::ModeUsage& u : account.modes()) {
+    if (u.mode() == mode) return u.distance_m();
+  }
+  return 0.0;
+}
+
 // The episode ran to its end, the robot stopped at the goal, and energy was spent.
 void ExpectReachedTheGoal(v1::EpisodeState state, const v1::EpisodeResult& result) {
   ASSERT_EQ(state, v1::EPISODE_STATE_COMPLETED) << result.error().message();
@@ -170,6 +177,13 @@ TEST(LandAirPolicyTest, RigidVerdictFliesOverTheCurtain) {
   EXPECT_TRUE(flew);
   EXPECT_EQ(m.energy().mode_switches(), 2u) << "took off and landed once";
   EXPECT_GT(AirEnergy(m.energy()), 0.0);
+  // The simulator's distance per mode (the land-air table's land_m / air_m): both parts, adding up to the path.
+  const double land_m = ModeDistance(m.energy(), v1::LOCOMOTION_MODE_LAND);
+  const double air_m = ModeDistance(m.energy(), v1::LOCOMOTION_MODE_AIR);
+  EXPECT_GT(land_m, 0.0);
+  EXPECT_GT(air_m, 0.0);
+  // The metrics' path length is measured between step poses; the simulator's also counts what a step slides.
+  EXPECT_NEAR(land_m + air_m, m.path_length_m(), 0.05 * m.path_length_m() + 0.1);
 }
 
 TEST(LandAirPolicyTest, TraversableVerdictClearsTheMapAndDrivesThrough) {
