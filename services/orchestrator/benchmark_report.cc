@@ -93,6 +93,8 @@ void AddTable(const std::vector<v1::Episode>& runs, const std::string& name, con
 struct Column {
   const char* header;
   std::function<std::string(const v1::ReportRow&)> value;
+  // An empty value is a metric that applies to none of the row's runs: "-" in the text tables.
+  bool not_applicable_when_empty = false;
 };
 
 std::string Fixed(double v, int digits) { return absl::StrFormat("%.*f", digits, v); }
@@ -100,6 +102,13 @@ std::string Fixed(double v, int digits) { return absl::StrFormat("%.*f", digits,
 std::vector<Column> AllColumns() {
   auto m = [](double (v1::MetricsSummary::*field)() const, int digits) {
     return [field, digits](const v1::ReportRow& r) { return Fixed((r.metrics().*field)(), digits); };
+  };
+  // A mean over the runs it applies to; empty when it applies to none.
+  auto optional = [](bool (v1::MetricsSummary::*has)() const, double (v1::MetricsSummary::*field)() const,
+                     int digits) {
+    return [has, field, digits](const v1::ReportRow& r) {
+      return (r.metrics().*has)() ? Fixed((r.metrics().*field)(), digits) : std::string();
+    };
   };
   return {
       {"agent", [](const v1::ReportRow& r) { return r.agent_name(); }},
@@ -113,8 +122,8 @@ std::vector<Column> AllColumns() {
       {"soft_SPL", m(&v1::MetricsSummary::soft_spl, 3)},
       {"DTG_m", m(&v1::MetricsSummary::distance_to_goal_m, 2)},
       {"OSR", m(&v1::MetricsSummary::oracle_success_rate, 3)},
-      {"nDTW", m(&v1::MetricsSummary::ndtw, 3)},
-      {"SDTW", m(&v1::MetricsSummary::sdtw, 3)},
+      {"nDTW", optional(&v1::MetricsSummary::has_ndtw, &v1::MetricsSummary::ndtw, 3), true},
+      {"SDTW", optional(&v1::MetricsSummary::has_sdtw, &v1::MetricsSummary::sdtw, 3), true},
       {"PL_m", m(&v1::MetricsSummary::path_length_m, 2)},
       {"steps", m(&v1::MetricsSummary::steps, 1)},
       {"interactions", m(&v1::MetricsSummary::object_interactions, 2)},
@@ -303,7 +312,10 @@ std::string FormatReportTable(const v1::ReportTable& table) {
   for (const Column& c : shown) cells[0].push_back(c.header);
   for (const v1::ReportRow& row : table.rows()) {
     cells.emplace_back();
-    for (const Column& c : shown) cells.back().push_back(c.value(row));
+    for (const Column& c : shown) {
+      std::string value = c.value(row);
+      cells.back().push_back(value.empty() && c.not_applicable_when_empty ? "-" : std::move(value));
+    }
   }
   std::vector<size_t> width(shown.size(), 0);
   for (const auto& line : cells) {

@@ -13,7 +13,8 @@
 //   "overall":     one row over every run.
 // Tables without runs are left out. Means are over COMPLETED runs (FAILED ones could not run and are only
 // counted in failed_run_count); FN, FP and NE are fractions of the completed runs; nDTW and SDTW are means
-// over runs with a reference path, subtask_completion over runs whose plan has sub-tasks. Rows are sorted
+// over runs with a reference path (unset without one: "-" in the text tables, empty in the CSV, absent from
+// the JSON), subtask_completion over runs whose plan has sub-tasks. Rows are sorted
 // by agent, then task, then category.
 #ifndef SITENAV_SERVICES_ORCHESTRATOR_BENCHMARK_REPORT_H_
 #define SITENAV_SERVICES_ORCHESTRATOR_BENCHMARK_REPORT_H_

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "common/image_proto.h"
+#include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "services/orchestrator/benchmark_plots.h"
@@ -164,6 +165,48 @@ TEST(BenchmarkReportTest, InspectionNdtwOverRunsWithAReferencePath) {
   EXPECT_NE(text.find("subtasks_done  subtasks  subtask_fraction"), std::string::npos) << text;
   EXPECT_NE(text.find("1.67           2.00      0.750"), std::string::npos) << text;
   EXPECT_NE(report.csv().find(",1.67,2.00,0.750,"), std::string::npos) << report.csv();
+}
+
+TEST(BenchmarkReportTest, NdtwIsNotApplicableWithoutAReferencePath) {
+  v1::Episode with_ref = Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  with_ref.mutable_spec()->mutable_reference_path()->add_points()->set_x_m(1);
+  with_ref.mutable_result()->mutable_metrics()->set_ndtw(0.8);
+  with_ref.mutable_result()->mutable_metrics()->set_sdtw(0.6);
+  const v1::Episode vlm_without_ref = Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  const v1::Episode expert = Finished("expert", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  const v1::GetBenchmarkReportResponse report =
+      BuildBenchmarkReport({with_ref, vlm_without_ref, expert}, {.csv = true, .json = true});
+  const v1::ReportTable* table = Table(report, "inspection");
+  ASSERT_NE(table, nullptr);
+  ASSERT_EQ(table->rows_size(), 2);
+  ASSERT_EQ(table->rows(0).agent_name(), "expert");
+  EXPECT_FALSE(table->rows(0).metrics().has_ndtw());
+  EXPECT_FALSE(table->rows(0).metrics().has_sdtw());
+  // The vlm agent's mean is over its one run with a reference path.
+  EXPECT_DOUBLE_EQ(table->rows(1).metrics().ndtw(), 0.8);
+  EXPECT_DOUBLE_EQ(table->rows(1).metrics().sdtw(), 0.6);
+
+  const std::string text = FormatReportTable(*table);
+  EXPECT_NE(text.find("SPL    nDTW   PL_m"), std::string::npos) << text;
+  EXPECT_NE(text.find("1.000  -      10.00"), std::string::npos) << text;
+  EXPECT_NE(text.find("1.000  0.800  10.00"), std::string::npos) << text;
+  // CSV columns ... OSR, nDTW, SDTW, PL_m ...: empty for the expert.
+  EXPECT_NE(report.csv().find("inspection,expert,inspection_route,,1,1,0,1.000,1.000,0.000,0.00,0.000,,,10.00,"),
+            std::string::npos)
+      << report.csv();
+  EXPECT_NE(report.csv().find("inspection,vlm,inspection_route,,2,2,0,1.000,1.000,0.000,0.00,0.000,0.800,0.600,10.00,"),
+            std::string::npos)
+      << report.csv();
+  // JSON: no ndtw / sdtw key where they do not apply, and no NaN anywhere.
+  EXPECT_EQ(report.json().find("NaN"), std::string::npos);
+  v1::GetBenchmarkReportResponse parsed;
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(report.json(), &parsed).ok()) << report.json();
+  const v1::ReportTable* parsed_table = Table(parsed, "inspection");
+  ASSERT_NE(parsed_table, nullptr);
+  ASSERT_EQ(parsed_table->rows_size(), 2);
+  EXPECT_FALSE(parsed_table->rows(0).metrics().has_ndtw()) << report.json();
+  EXPECT_FALSE(parsed_table->rows(0).metrics().has_sdtw()) << report.json();
+  EXPECT_DOUBLE_EQ(parsed_table->rows(1).metrics().ndtw(), 0.8);
 }
 
 }  // namespace
