@@ -48,9 +48,11 @@ struct TriggerMetrics {
                     .Name("sitenav_trigger_vlm_queries_total")
                     .Help("Walking-robot control steps that ask the VLM, by cause")
                     .Register(registry)) {
-    // Every series exists before traffic (labels are enum names: bounded).
+    // Every series exists before traffic (labels are enum names: bounded); the trigger never decides by
+    // ground truth (the orchestrator's privileged expert does).
     for (int s = v1::ModeDecisionSource_MIN + 1; s <= v1::ModeDecisionSource_MAX; ++s) {
       const auto source = static_cast<v1::ModeDecisionSource>(s);
+      if (source == v1::MODE_DECISION_SOURCE_GROUND_TRUTH) continue;
       by_source[source] = &decisions.Add({{"source", Label(v1::ModeDecisionSource_Name(source), "MODE_DECISION_SOURCE_")}});
     }
     for (int c = v1::VLM_QUERY_CAUSE_SUBTASK_START; c <= v1::VLM_QUERY_CAUSE_EVERY_STEP; ++c) {

@@ -367,6 +367,7 @@ LandAirPolicy::Verdict LandAirPolicy::JudgeFromGroundTruth(EpisodeContext& episo
   if (!verdict.event) return verdict;
   v1::TriggerDecisionRecord* record = episode.pending_step()->mutable_trigger();
   record->set_event(true);
+  record->set_source(v1::MODE_DECISION_SOURCE_GROUND_TRUTH);
   // The soft object the air stretch passes over, if any.
   for (auto it = soft_.begin(); it != soft_.end(); ++it) {
     const v1::Box3& b = it->bounds();

@@ -259,6 +259,11 @@ TEST(LandAirPolicyTest, ExpertKnowsWhatIsSoftAndDrivesThroughItWithoutTheVlm) {
     if (step.trigger().event() && decision == nullptr) decision = &step;
   }
   ASSERT_NE(decision, nullptr) << "no decision in " << steps.size() << " steps";
+  for (const v1::EpisodeStep& step : steps) {
+    if (!step.has_trigger()) continue;
+    EXPECT_EQ(step.trigger().source(), v1::MODE_DECISION_SOURCE_GROUND_TRUTH)
+        << "step " << step.step_index() << ": " << v1::ModeDecisionSource_Name(step.trigger().source());
+  }
   EXPECT_EQ(decision->trigger().decided_mode(), v1::LOCOMOTION_MODE_AIR);
   EXPECT_FALSE(decision->trigger().assessment().traversable());
   EXPECT_NE(decision->trigger().assessment().reason().find("no soft object"), std::string::npos)
