@@ -8,16 +8,8 @@
 # `tools/stack up` has restarted it the next episode succeeds.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-bin=${SITENAV_BIN_DIR:-$root/build/bin}
-sample=${1:-$root/sim/scenes/sample_building.ifc}
-run=$(mktemp -d)
-export SITENAV_BIN_DIR=$bin SITENAV_RUN_DIR=$run SITENAV_STACK_PORT_OFFSET=13000 SITENAV_STACK_WAIT_S=30
-fail() { echo "run_cli_test: FAIL: $*" >&2; "$root/tools/stack" logs orchestrator 2>/dev/null | tail -n 5 >&2 || true; exit 1; }
-cleanup() { "$root/tools/stack" down >/dev/null 2>&1 || true; rm -rf "$run"; }
-trap cleanup EXIT
-
-"$root/tools/stack" up >/dev/null || fail "tools/stack up"
-eval "$("$root/tools/stack" env)"
+# shellcheck source=support/native_stack.sh
+source "$root/tests/support/native_stack.sh" run_cli_test 13000 "$@"
 
 out=$("$bin/sitenav" run inspect --building="$sample" --from=H105 --to=H205 --agent=expert --out="$run/ep" --record_dataset 2>"$run/progress.txt") \
   || fail "sitenav run inspect: $out $(tail -n 3 "$run/progress.txt")"

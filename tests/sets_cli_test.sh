@@ -6,16 +6,8 @@
 # naming the flag.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-bin=${SITENAV_BIN_DIR:-$root/build/bin}
-sample=${1:-$root/sim/scenes/sample_building.ifc}
-run=$(mktemp -d)
-export SITENAV_BIN_DIR=$bin SITENAV_RUN_DIR=$run SITENAV_STACK_PORT_OFFSET=13200 SITENAV_STACK_WAIT_S=30
-fail() { echo "sets_cli_test: FAIL: $*" >&2; "$root/tools/stack" logs orchestrator 2>/dev/null | tail -n 5 >&2 || true; exit 1; }
-cleanup() { "$root/tools/stack" down >/dev/null 2>&1 || true; rm -rf "$run"; }
-trap cleanup EXIT
-
-"$root/tools/stack" up >/dev/null || fail "tools/stack up"
-eval "$("$root/tools/stack" env)"
+# shellcheck source=support/native_stack.sh
+source "$root/tests/support/native_stack.sh" sets_cli_test 13200 "$@"
 building=$("$bin/sitenav" bim ingest "$sample" --server=bim --out="$run/building" | grep -oE 'building [0-9a-f]{64}' | head -n 1 | cut -d' ' -f2)
 [ -n "$building" ] || fail "no building id from sitenav bim ingest"
 
