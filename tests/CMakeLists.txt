@@ -81,7 +81,8 @@ add_test(NAME python_client_test COMMAND ${SITENAV_PYTHON3} -m unittest discover
 set_tests_properties(python_client_test PROPERTIES TIMEOUT 120 LABELS python RUN_SERIAL TRUE
                      ENVIRONMENT "SITENAV_BIN_DIR=${CMAKE_BINARY_DIR}/bin;SITENAV_PY_GEN_DIR=${CMAKE_BINARY_DIR}/python_gen")
 
-# deploy/ and docker-compose.yml: structure against common/services.h, kustomize, compose config, promtool.
+# deploy/ and docker-compose.yml: structure against common/services.h, kustomize, compose config, promtool;
+# and the image builder's configure (deploy/docker/Dockerfile: no tests, no benchmarks) in a temporary folder.
 add_test(NAME deploy_test COMMAND ${SITENAV_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/deploy/tests -v)
 set_tests_properties(deploy_test PROPERTIES TIMEOUT 120 LABELS deploy)
 

@@ -5,7 +5,8 @@ read-only security context and a Service with the same ports; every kustomizatio
 exist; `kubectl kustomize` renders base and overlay where kubectl is installed. Compose: one image target
 per service, `sitenav health` checks on the right port, healthy-peer dependencies, `docker-compose config`
 (and `docker compose config`) where installed. Prometheus: scrape targets, promtool check config / rules and
-the rule unit tests. Grafana: the dashboard's panels, data source and metric names.
+the rule unit tests. Grafana: the dashboard's panels, data source and metric names. The image builder's
+CMake configure (deploy/docker/Dockerfile's options: no tests, no benchmarks) into a temporary folder.
 
 Run: /usr/bin/python3 -m unittest discover -s deploy/tests -v   (needs python3-yaml)
 """
@@ -148,6 +149,26 @@ class KubernetesTest(unittest.TestCase):
                     annotations = d["spec"]["template"]["metadata"].get("annotations", {})
                     self.assertEqual(annotations.get("prometheus.io/scrape"), "true", d["metadata"]["name"])
                 self.assertTrue(all(d["metadata"].get("namespace") == "sitenav" for d in docs))
+
+
+class ImageBuilderConfigureTest(unittest.TestCase):
+    """The image builder's CMake configure (no tests, no benchmarks), here in seconds rather than in a
+    docker build: a test registered outside `if(SITENAV_BUILD_TESTS)` fails it."""
+
+    def test_builder_cmake_configure_succeeds(self):
+        cmake = shutil.which("cmake")
+        if not cmake:
+            self.skipTest("cmake is not installed: the builder's configure not checked")
+        # The builder stage's configure line: `RUN cmake -S . -B build OPTIONS \`.
+        line = re.search(r"^RUN cmake -S \. -B build (.*?)\\?$", read("deploy", "docker", "Dockerfile"), re.M)
+        self.assertIsNotNone(line, "no `RUN cmake -S . -B build` line in deploy/docker/Dockerfile")
+        options = line.group(1).replace("&&", " ").split()
+        for want in ("-DSITENAV_BUILD_TESTS=OFF", "-DSITENAV_BUILD_BENCHMARKS=OFF"):
+            self.assertIn(want, options)
+        with tempfile.TemporaryDirectory(prefix="sitenav-builder-configure-") as build:
+            result = subprocess.run([cmake, "-S", ROOT, "-B", build] + options, capture_output=True, text=True,
+                                    timeout=90)
+        self.assertEqual(result.returncode, 0, result.stdout[-2000:] + result.stderr[-4000:])
 
 
 class ComposeTest(unittest.TestCase):
