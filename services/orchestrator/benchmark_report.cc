@@ -141,7 +141,8 @@ std::vector<Column> AllColumns() {
       {"braked_s", m(&v1::MetricsSummary::braked_time_s, 1)},
       {"subtasks_done", m(&v1::MetricsSummary::subtasks_completed, 2)},
       {"subtasks", m(&v1::MetricsSummary::subtask_count, 2)},
-      {"subtask_fraction", m(&v1::MetricsSummary::subtask_completion, 3)},
+      {"subtask_fraction",
+       optional(&v1::MetricsSummary::has_subtask_completion, &v1::MetricsSummary::subtask_completion, 3), true},
       {"dominant_failure", [](const v1::ReportRow& r) { return FailureName(r.dominant_failure_mode()); }},
   };
 }

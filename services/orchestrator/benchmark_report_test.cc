@@ -209,5 +209,29 @@ TEST(BenchmarkReportTest, NdtwIsNotApplicableWithoutAReferencePath) {
   EXPECT_DOUBLE_EQ(parsed_table->rows(1).metrics().ndtw(), 0.8);
 }
 
+TEST(BenchmarkReportTest, SubtaskFractionIsNotApplicableWithoutAPlan) {
+  v1::Episode planned = Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  planned.mutable_result()->mutable_metrics()->set_subtask_count(4);
+  planned.mutable_result()->mutable_metrics()->set_subtasks_completed(3);
+  const v1::Episode unplanned = Finished("vlm", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  const v1::Episode expert = Finished("expert", v1::TASK_KIND_INSPECTION_ROUTE, "", true, 1.0);
+  const v1::GetBenchmarkReportResponse report = BuildBenchmarkReport({planned, unplanned, expert}, {.csv = true});
+  const v1::ReportTable* table = Table(report, "inspection");
+  ASSERT_NE(table, nullptr);
+  ASSERT_EQ(table->rows_size(), 2);
+  ASSERT_EQ(table->rows(0).agent_name(), "expert");
+  EXPECT_FALSE(table->rows(0).metrics().has_subtask_completion());
+  // The vlm agent's fraction is over its one run with a plan.
+  ASSERT_TRUE(table->rows(1).metrics().has_subtask_completion());
+  EXPECT_DOUBLE_EQ(table->rows(1).metrics().subtask_completion(), 0.75);
+  const std::string text = FormatReportTable(*table);
+  EXPECT_NE(text.find("subtask_fraction"), std::string::npos) << text;
+  // One line per row: the expert's fraction reads "-", the vlm agent's 0.750.
+  const std::string expert_line = text.substr(text.find("\nexpert"), text.find('\n', text.find("\nexpert") + 1) - text.find("\nexpert"));
+  EXPECT_NE(expert_line.find(" - "), std::string::npos) << text;
+  EXPECT_EQ(expert_line.find("0.000"), std::string::npos) << "a 0.000 fraction without a plan: " << text;
+  EXPECT_NE(text.find("0.750"), std::string::npos) << text;
+}
+
 }  // namespace
 }  // namespace sitenav::orchestrator

@@ -611,9 +611,18 @@ class ObjectSearchPolicy final : public Policy {
     }
   }
 
-  // Frontiers not yet visited and, on interactive search, the closed objects seen, with their values.
+  // Frontiers not yet visited and, on interactive search, the closed objects seen, with their values. The
+  // map may lag the last frames, whose writes are still queued: a refresh every few steps need not wait
+  // for them (and keeps the mapping busy). Only "nothing left" is concluded on the complete map.
   absl::StatusOr<std::vector<Waypoint>> Candidates(EpisodeContext& episode) {
+    SITENAV_ASSIGN_OR_RETURN(std::vector<Waypoint> out, CandidatesOnMap(episode));
+    if (!out.empty()) return out;
     SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
+    return CandidatesOnMap(episode);
+  }
+
+  // Candidates on the map as integrated so far.
+  absl::StatusOr<std::vector<Waypoint>> CandidatesOnMap(EpisodeContext& episode) {
     v1::GetFrontiersRequest request;
     request.set_session_id(map_id_);
     request.mutable_region()->set_floor_z_m(FloorZ(episode));
@@ -647,7 +656,6 @@ class ObjectSearchPolicy final : public Policy {
 
   // The highest value of the exploration's value map within 0.5 m of `point` (0 where unobserved).
   absl::StatusOr<double> ValueAt(EpisodeContext& episode, const Eigen::Vector3d& point) {
-    SITENAV_RETURN_IF_ERROR(AwaitIntegration(episode));
     v1::GetValueMapRequest request;
     request.set_session_id(map_id_);
     request.set_layer(value_source_ == v1::FRONTIER_VALUE_SOURCE_INTEGRATED ? v1::VALUE_LAYER_INTEGRATED

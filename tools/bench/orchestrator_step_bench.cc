@@ -14,10 +14,11 @@
 // splits each step into the runner thread's own RPCs, its waits for the background calls (the previous
 // frame's value updates and IntegrateDepth) and the rest (the orchestrator's own work).
 //
-// Measured (Release, 3 runs of the defaults, shared 2-core VM under load average 8-12): 23.4 ms median
-// (runs 23.6, 23.4, 20.0; 1.56x the target), the previous mapping build interleaved with them 30.8 ms
-// (34.9, 30.8, 28.0); a 4th run at load ~4.5 gave 21.6 ms. Per step: runner RPCs ~15-16 ms (sim Step ~9-10), waiting ~1.2 ms (frontier) /
-// ~3.6 ms (value map), rest ~0.4 ms; IntegrateDepth 12-14 ms (was 21-25), GetFrontiers 7-8 ms (was 56-76).
+// Measured (Release, defaults, the 2-core VM otherwise idle): MEASURED_HERE. Map-writing is in the
+// background (services/orchestrator/call_queue.h), so most steps are the runner's own RPCs (sim Step
+// 7-8 ms, GetGeodesicDistance 0.8, GetShortestPath 0.5); the frontier refreshes (every 4th step) are the
+// slow tail. Before the queue, jemalloc and the run-wise visible-instance scan: 16.1 ms median idle, 22 ms
+// at load 4-5. The last table splits the map-reading steps from the others and gives the spread.
 //
 //   build/bin/orchestrator_step_bench [--episodes=N] [--runs=N] [--max_steps=N]   (defaults 3, 3, 150)
 #include <algorithm>
