@@ -9,11 +9,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <map>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "grpcpp/client_context.h"
@@ -276,6 +278,36 @@ ServiceProcess* ObjectSearchTest::mapping_ = nullptr;
 ServiceProcess* ObjectSearchTest::vlm_ = nullptr;
 std::string* ObjectSearchTest::building_id_ = nullptr;
 std::vector<std::string>* ObjectSearchTest::categories_ = nullptr;
+
+// The map writes run in the background (call_queue.h): a mapping service that dies mid-episode still ends
+// the episode FAILED with the mapping's status within a step or two, never a hang or a success on a map
+// that stopped growing.
+TEST_F(ObjectSearchTest, KilledMappingFailsTheEpisode) {
+  ServiceProcess mapping;
+  ASSERT_TRUE(mapping.Start("sitenav-mapping").ok()) << mapping.Stderr();
+  Downstream services = Services();
+  services.mapping = v1::MappingService::NewStub(Channel(mapping));
+  uint32_t killed_at = 0, last_step = 0;
+  EpisodeRunner runner(std::move(services), "killed-mapping", ObjectNav(categories_->front(), 3),
+                       Agent(v1::AGENT_KIND_VALUE_MAP, 0.0, 0.0), {}, [&](v1::EpisodeEvent event) {
+                         if (!event.has_step()) return;
+                         last_step = event.step().step_index();
+                         if (last_step == 20) {
+                           mapping.Signal(SIGKILL);
+                           killed_at = last_step;
+                         }
+                       });
+  const absl::Time start = absl::Now();
+  const v1::EpisodeResult result = runner.Run();
+  EXPECT_LT(absl::Now() - start, absl::Seconds(60)) << "a dead mapping service must not hold the episode";
+  ASSERT_EQ(killed_at, 20u) << "the episode ended before the kill: " << result.error().message();
+  EXPECT_EQ(runner.outcome(), v1::EPISODE_STATE_FAILED) << result.error().message();
+  EXPECT_EQ(result.error().service(), "mapping") << result.error().message();
+  EXPECT_EQ(result.error().reason(), v1::EPISODE_ERROR_REASON_DOWNSTREAM_UNAVAILABLE) << result.error().message();
+  EXPECT_TRUE(absl::StartsWith(result.error().message(), "mapping ")) << result.error().message();
+  // Found out at the next map write or read: within the writes queued behind the running one.
+  EXPECT_LE(last_step, killed_at + 4) << result.error().message();
+}
 
 TEST_F(ObjectSearchTest, FrontierAgentEndsSensibly) {
   const Run run = RunEpisode("frontier-1", ObjectNav(categories_->front(), 3), Agent(v1::AGENT_KIND_FRONTIER, 0.5, 0.0));

@@ -14,7 +14,8 @@
 // splits each step into the runner thread's own RPCs, its waits for the background calls (the previous
 // frame's value updates and IntegrateDepth) and the rest (the orchestrator's own work).
 //
-// Measured (Release, defaults, the 2-core VM otherwise idle): MEASURED_HERE. Map-writing is in the
+// Measured (Release, defaults, the 2-core VM otherwise idle, two invocations): 12.1 and 11.4 ms median
+// (0.80x / 0.76x the target), mean 15.0-16.6 ms, p90 23-25 ms. Map-writing is in the
 // background (services/orchestrator/call_queue.h), so most steps are the runner's own RPCs (sim Step
 // 7-8 ms, GetGeodesicDistance 0.8, GetShortestPath 0.5); the frontier refreshes (every 4th step) are the
 // slow tail. Before the queue, jemalloc and the run-wise visible-instance scan: 16.1 ms median idle, 22 ms
