@@ -18,6 +18,10 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kGroundProbeHalfHeightM = 0.02;
 // The centre ray's height replaces the disc's (exact on flat ground) when the two agree within this.
 constexpr double kSameGroundM = 0.01;
+// What the ground probe meets counts as ground only when its normal is within ~84 degrees of up: the face
+// of a wall the disc slides down along is not ground. (A wall tilted by a degree once read as ground at
+// the top of the probe, and a robot beside a door jamb rose by its step height and could not step down.)
+constexpr double kGroundMinCosine = 0.1;
 
 const Vector3d kUp = Vector3d::UnitZ();
 
@@ -47,7 +51,8 @@ Ground FindGround(const World& world, const RobotProfile& p, const Vector3d& ori
   const double s = p.max_step_height_m;
   const Cylinder probe{p.body_radius_m, kGroundProbeHalfHeightM};
   const Vector3d top = origin + (s + probe.half_height_m) * kUp;
-  const std::optional<WorldHit> disc = world.SweepCylinder(probe, top, top - 2 * s * kUp, BlockingFor(p));
+  const std::optional<WorldHit> disc =
+      world.SweepCylinder(probe, top, top - 2 * s * kUp, BlockingFor(p), kGroundMinCosine);
   Ground ground;
   if (!disc) {
     ground.problem = Ground::kMissing;

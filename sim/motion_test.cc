@@ -514,12 +514,15 @@ TEST(MotionTest, EveryRobotPassesEveryInteriorDoorOfTheSampleBuildingBothWays) {
 TEST(MotionTest, RobotsAreNeverStuckWhereTheExpertWasStuck) {
   const Building& b = SampleBuilding();
   ASSERT_NE(b.world, nullptr);
-  for (const char* name : {"quadruped", "land_air"}) {
+  for (const char* name : {"quadruped", "land_air", "objectnav_agent"}) {
     const MotionModel motion = MakeMotion(b.world.get(), name);
     const RobotProfile& p = motion.profile();
     const Cylinder lifted{p.body_radius_m, 0.5 * (p.body_height_m - p.max_step_height_m)};
     for (const Vector3d& where : {Vector3d(7.8, 9.4, 3.6), Vector3d(19.8, 8.5, 7.2), Vector3d(16.4, 8.6, 3.6),
-                                  Vector3d(34.8, 3.9, 3.6), Vector3d(36.7, 3.6, 7.2)}) {
+                                  Vector3d(34.8, 3.9, 3.6), Vector3d(36.7, 3.6, 7.2), Vector3d(10.54, 6.40, 0.01),
+                                  Vector3d(18.6, 7.71, 7.21)}) {
+      // (10.54, 6.40) and (18.6, 7.71): beside door jambs (D105, storey 2's corridor), where the ground probe
+      // of the land-air and ObjectNav robots read the wall's face as ground.
       SCOPED_TRACE(::testing::Message() << name << " at " << where.transpose());
       int free_headings = 0;
       for (int k = 0; k < 24; ++k) {
@@ -527,6 +530,7 @@ TEST(MotionTest, RobotsAreNeverStuckWhereTheExpertWasStuck) {
         auto placed = motion.Place({where, yaw});
         ASSERT_TRUE(placed.ok()) << placed.status();
         RobotState state = *placed;
+        EXPECT_LT(std::abs(state.pose.position.z() - where.z()), 0.02) << "placed above the floor, on a wall's face";
         const ActionOutcome forward = motion.Step(Action::kMoveForward, &state);
         // Grazing a wall the body touches is a collision (losing the skin), yet the robot goes on.
         if ((state.pose.position - where).head<2>().norm() > 0.95 * p.action_space.forward_step_m) {

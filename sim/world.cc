@@ -20,8 +20,6 @@ namespace {
 // Margin of the swept cylinder. Bullet keeps a cylinder's outer size and rounds its edges by the margin;
 // 1 cm keeps GJK robust and the rim close to a true cylinder.
 constexpr btScalar kCylinderMargin = 0.01;
-// A contact counts as opposing the motion when its normal has at least this component against it.
-constexpr double kOpposingCosine = 1e-3;
 // Longest triangle edge Bullet is given. Its convex casts (GJK conservative advancement, single
 // precision) miss triangles tens of metres long: a 0.28 m disc swept down onto the sample building's
 // storey slabs, triangulated into 50 m slivers, fell through at a quarter to two fifths of the places
@@ -53,14 +51,14 @@ bool Wanted(HitFilter filter, bool passable) {
 
 // Closest hit whose normal opposes `direction`; the rest are ignored (see SweepCylinder).
 struct OpposingSweepCallback : btCollisionWorld::ConvexResultCallback {
-  explicit OpposingSweepCallback(const btVector3& direction) : direction(direction) {}
+  OpposingSweepCallback(const btVector3& direction, double min_cosine) : direction(direction), min_cosine(min_cosine) {}
   btScalar addSingleResult(btCollisionWorld::LocalConvexResult& result, bool normal_in_world) override {
     btVector3 normal = normal_in_world ? result.m_hitNormalLocal
                                        : result.m_hitCollisionObject->getWorldTransform().getBasis() *
                                              result.m_hitNormalLocal;
     if (normal.length2() < 1e-12) return m_closestHitFraction;
     normal.normalize();
-    if (normal.dot(direction) > -kOpposingCosine) return m_closestHitFraction;
+    if (normal.dot(direction) > -min_cosine) return m_closestHitFraction;
     m_closestHitFraction = result.m_hitFraction;
     hit_normal = normal;
     hit_point = result.m_hitPointLocal;  // world space for both the mesh and convex bodies
@@ -69,6 +67,7 @@ struct OpposingSweepCallback : btCollisionWorld::ConvexResultCallback {
     return result.m_hitFraction;
   }
   btVector3 direction;
+  double min_cosine;
   btVector3 hit_normal{0, 0, 0}, hit_point{0, 0, 0};
   int triangle = -1;
   const btCollisionObject* object = nullptr;
@@ -359,12 +358,13 @@ std::optional<WorldHit> World::CastRay(const Eigen::Vector3d& from, const Eigen:
 }
 
 std::optional<WorldHit> World::SweepCylinder(const Cylinder& body, const Eigen::Vector3d& from,
-                                             const Eigen::Vector3d& to, HitFilter filter) const {
+                                             const Eigen::Vector3d& to, HitFilter filter,
+                                             double min_opposing_cosine) const {
   const Eigen::Vector3d motion = to - from;
   if (motion.squaredNorm() < 1e-18) return std::nullopt;
   const btCylinderShapeZ shape = MakeCylinder(body);
   const btTransform a = At(from), b = At(to);
-  OpposingSweepCallback callback(Bt(motion.normalized()));
+  OpposingSweepCallback callback(Bt(motion.normalized()), min_opposing_cosine);
   btVector3 lo, hi, lo_to, hi_to;
   shape.getAabb(a, lo, hi);
   shape.getAabb(b, lo_to, hi_to);

@@ -99,9 +99,12 @@ class World {
                                   HitFilter filter = HitFilter::kBlocking) const;
   // The first contact of `body` moved without rotation from centre `from` to centre `to`. Contacts
   // whose normal does not oppose the motion (grazing, or the body moving away from what it touches)
-  // are ignored, so a body resting against a wall can slide along it or leave it.
+  // are ignored, so a body resting against a wall can slide along it or leave it: the normal must make
+  // a cosine of at least `min_opposing_cosine` with the reversed motion (the default ignores only
+  // contacts within ~0.06 degrees of grazing).
   std::optional<WorldHit> SweepCylinder(const Cylinder& body, const Eigen::Vector3d& from, const Eigen::Vector3d& to,
-                                        HitFilter filter = HitFilter::kBlocking) const;
+                                        HitFilter filter = HitFilter::kBlocking,
+                                        double min_opposing_cosine = 1e-3) const;
   // What `body` at `center` penetrates deeper than `tolerance_m` (touching is allowed): one hit per box
   // and per mesh instance, the mesh's by triangle index, then the boxes by id.
   std::vector<WorldHit> Overlaps(const Cylinder& body, const Eigen::Vector3d& center,
