@@ -15,14 +15,12 @@
 #include "services/orchestrator/orchestrator_service.h"
 #include "services/orchestrator/sample_building_testing.h"
 #include "tests/support/in_process_server.h"
-#include "tests/support/service_process.h"
 
 namespace sitenav::orchestrator {
 namespace {
 
 namespace fs = std::filesystem;
 using sitenav::testing::InProcessServer;
-using sitenav::testing::ServiceProcess;
 
 // Two point goals along the ground-floor corridor and an inspection H105 -> H205; BUILDING is replaced.
 constexpr char kSet[] = R"({"name": "small", "episodes": [
@@ -36,25 +34,13 @@ constexpr char kSet[] = R"({"name": "small", "episodes": [
 class BenchmarkServiceTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    auto building = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building.ok()) << building.status();
-    building_id_ = new std::string(*building);
-    sim_ = new ServiceProcess();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
+    stack_ = new TestStack();
+    const absl::Status started = stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete sim_;
-    delete bim_;
-    delete building_id_;
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
-  void SetUp() override {
-    data_dir_ = fs::path(::testing::TempDir()) /
-                ("orchestrator_bench_" + std::to_string(::getpid()) + "_" +
-                 ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(data_dir_);
-  }
+  void SetUp() override { data_dir_ = FreshTestDataDir("orchestrator_bench"); }
   void TearDown() override {
     server_.reset();
     service_.reset();
@@ -64,19 +50,13 @@ class BenchmarkServiceTest : public ::testing::Test {
   void StartService() {
     server_.reset();
     service_.reset();
-    OrchestratorServiceOptions options;
-    options.data_dir = data_dir_;
-    options.max_parallel_episodes = 2;
-    options.peers = {{"bim", bim_->grpc_address()}, {"sim", sim_->grpc_address()}};
-    options.call_timeout = absl::Seconds(20);
-    options.peer_wait = absl::Seconds(5);
-    service_ = std::make_unique<OrchestratorServiceImpl>(options);
+    service_ = std::make_unique<OrchestratorServiceImpl>(stack_->ServiceOptions(data_dir_, 2));
     ASSERT_TRUE(service_->Open().ok());
     server_ = std::make_unique<InProcessServer>(std::vector<grpc::Service*>{service_.get()});
     stub_ = v1::OrchestratorService::NewStub(server_->channel());
   }
 
-  static std::string SetJson() { return absl::StrReplaceAll(kSet, {{"BUILDING", *building_id_}}); }
+  static std::string SetJson() { return absl::StrReplaceAll(kSet, {{"BUILDING", stack_->building_id()}}); }
 
   // A benchmark `id` of the imported set "small" without agents yet, top-down maps skipped.
   static v1::CreateBenchmarkRequest SmallSetBenchmark(const std::string& id, uint32_t parallelism) {
@@ -117,9 +97,7 @@ class BenchmarkServiceTest : public ::testing::Test {
     EXPECT_NE(status.error_message().find(where), std::string::npos) << status.error_message();
   }
 
-  static inline ServiceProcess* bim_ = nullptr;
-  static inline ServiceProcess* sim_ = nullptr;
-  static inline std::string* building_id_ = nullptr;
+  static inline TestStack* stack_ = nullptr;
   fs::path data_dir_;
   std::unique_ptr<OrchestratorServiceImpl> service_;
   std::unique_ptr<InProcessServer> server_;
@@ -132,7 +110,7 @@ TEST_F(BenchmarkServiceTest, ImportValidatesIsIdempotentAndSetsSurviveARestart) 
   ExpectError(Import("s", ""), grpc::StatusCode::INVALID_ARGUMENT, "json: required");
   ExpectError(Import("s", absl::StrReplaceAll(SetJson(), {{"[4.0, 7.5, 0.0], \"goals\": [{\"position\": [7.0", "[4.0, 7.5], \"goals\": [{\"position\": [7.0"}})),
               grpc::StatusCode::INVALID_ARGUMENT, "episodes[1].start_position");
-  ExpectError(Import("s", absl::StrReplaceAll(SetJson(), {{*building_id_, "not-a-building"}})),
+  ExpectError(Import("s", absl::StrReplaceAll(SetJson(), {{stack_->building_id(), "not-a-building"}})),
               grpc::StatusCode::INVALID_ARGUMENT, "episodes[0].building_id");
 
   v1::EpisodeSet imported;
@@ -359,7 +337,7 @@ TEST_F(BenchmarkServiceTest, GeneratedSetBenchmarkCancelled) {
   {
     grpc::ClientContext context;
     v1::GenerateEpisodeSetResponse response;
-    generate.mutable_config()->set_building_id(*building_id_);
+    generate.mutable_config()->set_building_id(stack_->building_id());
     ExpectError(stub_->GenerateEpisodeSet(&context, generate, &response), grpc::StatusCode::INVALID_ARGUMENT, "config.quotas");
   }
   v1::TaskQuota* quota = generate.mutable_config()->add_quotas();
@@ -374,7 +352,7 @@ TEST_F(BenchmarkServiceTest, GeneratedSetBenchmarkCancelled) {
     ASSERT_TRUE(status.ok()) << status.error_message();
     EXPECT_EQ(response.episode_set().episode_count(), 2u);
     EXPECT_EQ(response.episode_set().name(), "two routes");
-    EXPECT_EQ(response.episode_set().generator().building_id(), *building_id_);
+    EXPECT_EQ(response.episode_set().generator().building_id(), stack_->building_id());
   }
 
   v1::CreateBenchmarkRequest request;

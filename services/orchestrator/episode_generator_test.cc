@@ -13,48 +13,34 @@
 #include "common/geometry_proto.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
 #include "services/orchestrator/sample_building_testing.h"
 #include "services/orchestrator/episode_set.h"
-#include "tests/support/service_process.h"
 
 namespace sitenav::orchestrator {
 namespace {
 
 using google::protobuf::util::MessageDifferencer;
-using sitenav::testing::ServiceProcess;
 
 class EpisodeGeneratorTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    absl::StatusOr<std::string> building_id = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building_id.ok()) << building_id.status();
-    building_id_ = new std::string(*building_id);
-    sim_ = new ServiceProcess();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
+    stack_ = new TestStack();
+    const absl::Status started = stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete sim_;
-    delete bim_;
-    delete building_id_;
-  }
-
-  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) {
-    return grpc::CreateChannel(process.grpc_address(), grpc::InsecureChannelCredentials());
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
   static GeneratorServices Services() {
     GeneratorServices s;
-    s.sim = v1::SimService::NewStub(Channel(*sim_));
-    s.bim = v1::BimService::NewStub(Channel(*bim_));
+    s.sim = v1::SimService::NewStub(ChannelTo(stack_->sim()));
+    s.bim = v1::BimService::NewStub(ChannelTo(stack_->bim()));
     return s;
   }
 
   static v1::EpisodeSetGeneratorConfig Config(uint64_t seed) {
     v1::EpisodeSetGeneratorConfig config;
-    config.set_building_id(*building_id_);
+    config.set_building_id(stack_->building_id());
     config.set_seed(seed);
     config.set_min_geodesic_distance_m(6.0);
     config.set_max_geodesic_distance_m(25.0);
@@ -84,7 +70,7 @@ class EpisodeGeneratorTest : public ::testing::Test {
   // Geodesic distance and shortest path in a fresh session with the episode's own placements.
   static void Recheck(const v1::EpisodeSpec& e, int index) {
     SCOPED_TRACE(e.episode_id());
-    auto sim = v1::SimService::NewStub(Channel(*sim_));
+    auto sim = v1::SimService::NewStub(ChannelTo(stack_->sim()));
     const std::string session = "recheck-" + std::to_string(index);
     {
       grpc::ClientContext context;
@@ -144,14 +130,10 @@ class EpisodeGeneratorTest : public ::testing::Test {
     (void)sim->DeleteSimSession(&delete_context, del, &deleted);
   }
 
-  static ServiceProcess* bim_;
-  static ServiceProcess* sim_;
-  static std::string* building_id_;
+  static TestStack* stack_;
 };
 
-ServiceProcess* EpisodeGeneratorTest::bim_ = nullptr;
-ServiceProcess* EpisodeGeneratorTest::sim_ = nullptr;
-std::string* EpisodeGeneratorTest::building_id_ = nullptr;
+TestStack* EpisodeGeneratorTest::stack_ = nullptr;
 
 TEST_F(EpisodeGeneratorTest, EveryEpisodeMeetsItsConstraintsAndTheSetIsDeterministic) {
   const v1::EpisodeSetGeneratorConfig config = Config(7);
@@ -167,7 +149,7 @@ TEST_F(EpisodeGeneratorTest, EveryEpisodeMeetsItsConstraintsAndTheSetIsDetermini
   for (int i = 0; i < set.episodes_size(); ++i) {
     const v1::EpisodeSpec& e = set.episodes(i);
     SCOPED_TRACE(e.episode_id());
-    EXPECT_EQ(e.building_id(), *building_id_);
+    EXPECT_EQ(e.building_id(), stack_->building_id());
     ASSERT_FALSE(e.goals().empty());
     const double l = e.info().geodesic_distance_m();
     EXPECT_GE(l, 6.0);
@@ -234,7 +216,7 @@ TEST_F(EpisodeGeneratorTest, EveryEpisodeMeetsItsConstraintsAndTheSetIsDetermini
 // their goal on the far side of the wall, so stopping beside them failed (STOPPED_OUTSIDE_GOAL).
 TEST_F(EpisodeGeneratorTest, ObjectNavGoalsAreViewPointsBesideTheObjectInItsSpace) {
   v1::EpisodeSetGeneratorConfig config;
-  config.set_building_id(*building_id_);
+  config.set_building_id(stack_->building_id());
   config.set_seed(3);
   config.mutable_clutter()->set_enabled(true);
   config.mutable_clutter()->set_layout_seed(5);
@@ -244,7 +226,7 @@ TEST_F(EpisodeGeneratorTest, ObjectNavGoalsAreViewPointsBesideTheObjectInItsSpac
   auto generated = GenerateEpisodeSet(Services(), "gen-views", config);
   ASSERT_TRUE(generated.ok()) << generated.status();
 
-  auto sim = v1::SimService::NewStub(Channel(*sim_));
+  auto sim = v1::SimService::NewStub(ChannelTo(stack_->sim()));
   const std::string session = "views";
   double success_m = 0;
   {
@@ -252,7 +234,7 @@ TEST_F(EpisodeGeneratorTest, ObjectNavGoalsAreViewPointsBesideTheObjectInItsSpac
     SetDeadline(context, absl::Seconds(120));
     v1::CreateSimSessionRequest request;
     request.set_session_id(session);
-    request.mutable_world()->set_building_id(*building_id_);
+    request.mutable_world()->set_building_id(stack_->building_id());
     request.set_robot_profile_name(generated->set.episodes(0).robot_profile());
     request.set_seed(config.seed());
     *request.mutable_clutter() = config.clutter();
@@ -318,7 +300,7 @@ TEST_F(EpisodeGeneratorTest, ObjectNavGoalsAreViewPointsBesideTheObjectInItsSpac
 
 TEST_F(EpisodeGeneratorTest, ImpossibleBoundsFailNamingTheQuota) {
   v1::EpisodeSetGeneratorConfig config;
-  config.set_building_id(*building_id_);
+  config.set_building_id(stack_->building_id());
   config.set_min_geodesic_distance_m(500.0);
   config.set_max_geodesic_distance_m(600.0);
   v1::TaskQuota* quota = config.add_quotas();

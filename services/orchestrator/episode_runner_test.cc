@@ -16,40 +16,27 @@
 namespace sitenav::orchestrator {
 namespace {
 
-using sitenav::testing::ServiceProcess;
-
 class EpisodeRunnerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    auto building = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building.ok()) << building.status();
-    building_id_ = new std::string(*building);
+    stack_ = new TestStack();
+    const absl::Status started = stack_->Start(SITENAV_SAMPLE_BUILDING, {});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete bim_;
-    delete building_id_;
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
+  // A fresh simulator for every test.
   void SetUp() override { StartSim(); }
 
-  void StartSim() {
-    sim_ = std::make_unique<ServiceProcess>();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
+  static void StartSim() {
+    const absl::Status started = stack_->StartSim();
+    ASSERT_TRUE(started.ok()) << started;
   }
 
-  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) { return ChannelTo(process); }
-
-  Downstream Services() const {
-    Downstream d;
-    d.bim = v1::BimService::NewStub(Channel(*bim_));
-    d.sim = v1::SimService::NewStub(Channel(*sim_));
-    d.call_timeout = absl::Seconds(20);
-    return d;
-  }
+  static Downstream Services() { return stack_->Services(); }
 
   static v1::EpisodeSpec Inspection(const std::string& from, const std::string& to) {
-    return InspectionSpec(*building_id_, from, to);
+    return InspectionSpec(stack_->building_id(), from, to);
   }
 
   static v1::AgentSpec Expert() {
@@ -58,13 +45,10 @@ class EpisodeRunnerTest : public ::testing::Test {
     return agent;
   }
 
-  static ServiceProcess* bim_;
-  static std::string* building_id_;
-  std::unique_ptr<ServiceProcess> sim_;
+  static TestStack* stack_;
 };
 
-ServiceProcess* EpisodeRunnerTest::bim_ = nullptr;
-std::string* EpisodeRunnerTest::building_id_ = nullptr;
+TestStack* EpisodeRunnerTest::stack_ = nullptr;
 
 TEST_F(EpisodeRunnerTest, ExpertInspectionRouteAcrossFloors) {
   std::vector<v1::EpisodeStep> steps;
@@ -91,7 +75,7 @@ TEST_F(EpisodeRunnerTest, ExpertInspectionRouteAcrossFloors) {
 TEST_F(EpisodeRunnerTest, PointGoalWithTheObjectNavAgent) {
   v1::EpisodeSpec spec;
   spec.set_task(v1::TASK_KIND_OBJECT_NAV);
-  spec.set_building_id(*building_id_);
+  spec.set_building_id(stack_->building_id());
   spec.mutable_start_position()->set_x_m(4.0);
   spec.mutable_start_position()->set_y_m(7.5);
   v1::EpisodeGoal* goal = spec.add_goals();
@@ -117,7 +101,7 @@ TEST_F(EpisodeRunnerTest, SimulatorKilledMidwayFailsTheEpisodeAndTheNextSucceeds
   std::atomic<int> steps{0};
   EpisodeRunner runner(Services(), "killed-1", Inspection("H105", "H205"), Expert(), {},
                        [&](v1::EpisodeEvent event) {
-                         if (event.has_step() && ++steps == 20) sim_->Signal(SIGKILL);
+                         if (event.has_step() && ++steps == 20) stack_->sim().Signal(SIGKILL);
                        });
   const absl::Time start = absl::Now();
   const v1::EpisodeResult result = runner.Run();

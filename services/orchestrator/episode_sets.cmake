@@ -22,9 +22,8 @@ target_sources(sitenav_orchestrator_runner PRIVATE land_air_policy.cc)
 if(SITENAV_BUILD_TESTS)
   # A land-air episode with a curtain against the real bim, sim, planner, trigger, mapping and vlm binaries.
   sitenav_test(orchestrator_land_air_policy_test SOURCES land_air_policy_test.cc
-               DEPS sitenav_orchestrator_runner sitenav_orchestrator_episode_generator sitenav_test_support sitenav_fake_openai_server
-                    sitenav_bim_client
-                    sitenav_common sitenav_geometry_proto TIMEOUT 600)
+               DEPS sitenav_orchestrator_runner sitenav_orchestrator_episode_generator sitenav_orchestrator_sample_building_testing
+                    sitenav_test_support sitenav_fake_openai_server sitenav_common sitenav_geometry_proto TIMEOUT 600)
   target_compile_definitions(orchestrator_land_air_policy_test PRIVATE
                              SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")
 endif()

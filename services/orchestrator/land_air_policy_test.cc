@@ -17,24 +17,16 @@
 
 #include "Eigen/Geometry"
 #include "absl/time/time.h"
-#include "common/bim_client.h"
-#include "common/file.h"
 #include "common/geometry_proto.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
 #include "services/orchestrator/episode_generator.h"
+#include "services/orchestrator/sample_building_testing.h"
 #include "tests/support/fake_openai_server.h"
 #include "tests/support/service_process.h"
 
 namespace sitenav::orchestrator {
 namespace {
-
-using sitenav::testing::ServiceProcess;
-
-std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) {
-  return grpc::CreateChannel(process.grpc_address(), grpc::InsecureChannelCredentials());
-}
 
 v1::Point3 P(double x, double y) {
   v1::Point3 p;
@@ -47,40 +39,20 @@ v1::Point3 P(double x, double y) {
 class LandAirStack {
  public:
   explicit LandAirStack(const std::vector<std::string>& vlm_args = {}) {
-    EXPECT_TRUE(bim_.Start("sitenav-bim").ok()) << bim_.Stderr();
-    EXPECT_TRUE(vlm_.Start("sitenav-vlm", vlm_args).ok()) << vlm_.Stderr();
-    EXPECT_TRUE(sim_.Start("sitenav-sim", {"--bim_addr=" + bim_.grpc_address()}).ok()) << sim_.Stderr();
-    EXPECT_TRUE(trigger_.Start("sitenav-trigger", {"--vlm_addr=" + vlm_.grpc_address()}).ok()) << trigger_.Stderr();
-    EXPECT_TRUE(planner_.Start("sitenav-planner", {"--bim_addr=" + bim_.grpc_address()}).ok()) << planner_.Stderr();
-    EXPECT_TRUE(mapping_.Start("sitenav-mapping").ok()) << mapping_.Stderr();
-    auto bim_stub = v1::BimService::NewStub(Channel(bim_));
-    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
-    EXPECT_TRUE(bytes.ok()) << bytes.status();
-    v1::IngestOptions ingest;
-    ingest.set_skip_floor_plans(true);
-    auto building = UploadIfc(*bim_stub, bytes.ok() ? *bytes : "", "sample_building.ifc", ingest, 1 << 20, absl::Seconds(60));
-    EXPECT_TRUE(building.ok()) << building.status();
-    if (building.ok()) building_id_ = building->building().building_id();
+    const absl::Status started = stack_.Start(
+        SITENAV_SAMPLE_BUILDING,
+        {.sim = true, .mapping = true, .vlm = true, .vlm_args = vlm_args, .trigger = true, .planner = true});
+    EXPECT_TRUE(started.ok()) << started;
   }
 
-  Downstream Services() const {
-    Downstream services;
-    services.bim = v1::BimService::NewStub(Channel(bim_));
-    services.sim = v1::SimService::NewStub(Channel(sim_));
-    services.vlm = v1::VlmService::NewStub(Channel(vlm_));
-    services.trigger = v1::TriggerService::NewStub(Channel(trigger_));
-    services.planner = v1::PlannerService::NewStub(Channel(planner_));
-    services.mapping = v1::MappingService::NewStub(Channel(mapping_));
-    services.call_timeout = absl::Seconds(20);
-    return services;
-  }
+  Downstream Services() const { return stack_.Services(); }
 
   // The ground-floor corridor runs along y = 7.5; the curtain hangs across it halfway to the goal.
   v1::EpisodeSpec CurtainEpisode() const {
     v1::EpisodeSpec spec;
     spec.set_episode_id("landair-curtain");
     spec.set_task(v1::TASK_KIND_LAND_AIR_POINT_GOAL);
-    spec.set_building_id(building_id_);
+    spec.set_building_id(stack_.building_id());
     spec.set_robot_profile("land_air");
     *spec.mutable_start_position() = P(4.0, 7.5);
     spec.mutable_start_rotation()->set_w(1.0);
@@ -95,11 +67,11 @@ class LandAirStack {
     return spec;
   }
 
-  const std::string& building_id() const { return building_id_; }
+  const std::string& building_id() const { return stack_.building_id(); }
 
   // The calls the VLM proxy recorded (every task, every episode).
   int VlmCallsRecorded() const {
-    auto stub = v1::VlmService::NewStub(Channel(vlm_));
+    auto stub = v1::VlmService::NewStub(ChannelTo(stack_.vlm()));
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
     v1::ListVlmCallsRequest request;
@@ -124,8 +96,7 @@ class LandAirStack {
   }
 
  private:
-  ServiceProcess bim_, sim_, vlm_, trigger_, planner_, mapping_;
-  std::string building_id_;
+  TestStack stack_;
 };
 
 double AirEnergy(const v1::EnergyAccount& account) {

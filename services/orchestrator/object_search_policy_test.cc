@@ -19,7 +19,6 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
 #include "services/orchestrator/sample_building_testing.h"
 #include "services/orchestrator/episode_runner.h"
@@ -72,41 +71,19 @@ constexpr double kStartX = 4.0, kStartY = 7.5;
 class ObjectSearchTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    absl::StatusOr<std::string> building_id = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building_id.ok()) << building_id.status();
-    building_id_ = new std::string(*building_id);
-    sim_ = new ServiceProcess();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
-    mapping_ = new ServiceProcess();
-    ASSERT_TRUE(mapping_->Start("sitenav-mapping").ok()) << mapping_->Stderr();
-    vlm_ = new ServiceProcess();
-    ASSERT_TRUE(vlm_->Start("sitenav-vlm").ok()) << vlm_->Stderr();
+    stack_ = new TestStack();
+    const absl::Status started =
+        stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true, .mapping = true, .vlm = true});
+    ASSERT_TRUE(started.ok()) << started;
     categories_ = new std::vector<std::string>(CategoriesByDistance());
     ASSERT_FALSE(categories_->empty()) << "no object category reachable from the start";
   }
   static void TearDownTestSuite() {
-    delete vlm_;
-    delete mapping_;
-    delete sim_;
-    delete bim_;
-    delete building_id_;
+    delete stack_;
     delete categories_;
   }
 
-  static std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) {
-    return grpc::CreateChannel(process.grpc_address(), grpc::InsecureChannelCredentials());
-  }
-
-  static Downstream Services() {
-    Downstream d;
-    d.bim = v1::BimService::NewStub(Channel(*bim_));
-    d.sim = v1::SimService::NewStub(Channel(*sim_));
-    d.mapping = v1::MappingService::NewStub(Channel(*mapping_));
-    d.vlm = v1::VlmService::NewStub(Channel(*vlm_));
-    d.call_timeout = absl::Seconds(20);
-    return d;
-  }
+  static Downstream Services() { return stack_->Services(); }
 
   static v1::ClutterConfig Clutter() {
     v1::ClutterConfig clutter;
@@ -119,11 +96,11 @@ class ObjectSearchTest : public ::testing::Test {
   // with its geodesic distance from the start (infinity when unreachable).
   static std::vector<std::pair<v1::ObjectInstance, double>> ProbeInstances(const std::string& profile,
                                                                            const v1::ClutterConfig& clutter) {
-    auto sim = v1::SimService::NewStub(Channel(*sim_));
+    auto sim = v1::SimService::NewStub(ChannelTo(stack_->sim()));
     const std::string id = "probe-" + profile;
     v1::CreateSimSessionRequest create;
     create.set_session_id(id);
-    create.mutable_world()->set_building_id(*building_id_);
+    create.mutable_world()->set_building_id(stack_->building_id());
     create.set_robot_profile_name(profile);
     *create.mutable_clutter() = clutter;
     v1::CreateSimSessionResponse created;
@@ -181,7 +158,7 @@ class ObjectSearchTest : public ::testing::Test {
   static v1::EpisodeSpec ObjectNav(const std::string& category, uint64_t seed) {
     v1::EpisodeSpec spec;
     spec.set_task(v1::TASK_KIND_OBJECT_NAV);
-    spec.set_building_id(*building_id_);
+    spec.set_building_id(stack_->building_id());
     spec.mutable_start_position()->set_x_m(kStartX);
     spec.mutable_start_position()->set_y_m(kStartY);
     spec.set_object_category(category);
@@ -260,23 +237,18 @@ class ObjectSearchTest : public ::testing::Test {
       for (size_t i = 0; i < 12; ++i) EXPECT_EQ(run.steps[i].actions(0), v1::ACTION_TURN_LEFT) << "step " << i;
     }
     // The map session is gone.
-    auto mapping = v1::MappingService::NewStub(Channel(*mapping_));
+    auto mapping = v1::MappingService::NewStub(ChannelTo(stack_->mapping()));
     grpc::ClientContext context;
     v1::ListMapSessionsResponse sessions;
     ASSERT_TRUE(mapping->ListMapSessions(&context, {}, &sessions).ok());
     EXPECT_EQ(sessions.sessions_size(), 0);
   }
 
-  static ServiceProcess *bim_, *sim_, *mapping_, *vlm_;
-  static std::string* building_id_;
+  static TestStack* stack_;
   static std::vector<std::string>* categories_;
 };
 
-ServiceProcess* ObjectSearchTest::bim_ = nullptr;
-ServiceProcess* ObjectSearchTest::sim_ = nullptr;
-ServiceProcess* ObjectSearchTest::mapping_ = nullptr;
-ServiceProcess* ObjectSearchTest::vlm_ = nullptr;
-std::string* ObjectSearchTest::building_id_ = nullptr;
+TestStack* ObjectSearchTest::stack_ = nullptr;
 std::vector<std::string>* ObjectSearchTest::categories_ = nullptr;
 
 // The map writes run in the background (call_queue.h): a mapping service that dies mid-episode still ends
@@ -286,7 +258,7 @@ TEST_F(ObjectSearchTest, KilledMappingFailsTheEpisode) {
   ServiceProcess mapping;
   ASSERT_TRUE(mapping.Start("sitenav-mapping").ok()) << mapping.Stderr();
   Downstream services = Services();
-  services.mapping = v1::MappingService::NewStub(Channel(mapping));
+  services.mapping = v1::MappingService::NewStub(ChannelTo(mapping));
   uint32_t killed_at = 0, last_step = 0;
   EpisodeRunner runner(std::move(services), "killed-mapping", ObjectNav(categories_->front(), 3),
                        Agent(v1::AGENT_KIND_VALUE_MAP, 0.0, 0.0), {}, [&](v1::EpisodeEvent event) {

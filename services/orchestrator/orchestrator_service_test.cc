@@ -12,16 +12,15 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
-#include "common/bim_client.h"
 #include "common/client.h"
 #include "common/file.h"
 #include "common/image_proto.h"
 #include "grpcpp/client_context.h"
-#include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "prometheus/registry.h"
 #include "prometheus/text_serializer.h"
+#include "services/orchestrator/sample_building_testing.h"
 #include "tests/support/in_process_server.h"
 #include "tests/support/service_process.h"
 
@@ -30,44 +29,23 @@ namespace {
 
 namespace fs = std::filesystem;
 using sitenav::testing::InProcessServer;
-using sitenav::testing::ServiceProcess;
 
 class OrchestratorServiceTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    ASSERT_TRUE(bim_->Start("sitenav-bim").ok()) << bim_->Stderr();
-    auto stub = v1::BimService::NewStub(grpc::CreateChannel(bim_->grpc_address(), grpc::InsecureChannelCredentials()));
-    auto bytes = ReadFile(SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(bytes.ok()) << bytes.status();
-    v1::IngestOptions options;
-    options.set_skip_floor_plans(true);
-    auto result = UploadIfc(*stub, *bytes, "sample_building.ifc", options, 1 << 20, absl::Seconds(60));
-    ASSERT_TRUE(result.ok()) << result.status();
-    building_id_ = new std::string(result->building().building_id());
-    sim_ = new std::unique_ptr<ServiceProcess>();
-    StartSim(0);
+    stack_ = new TestStack();
+    const absl::Status started = stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete sim_;
-    delete bim_;
-    delete building_id_;
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
-  // Starts the simulator (on `port`; 0 = a free one).
+  // Starts a simulator in place of the current one, on `port` (0 = a free one).
   static void StartSim(int port) {
-    *sim_ = std::make_unique<ServiceProcess>();
-    std::vector<std::string> args = {"--bim_addr=" + bim_->grpc_address()};
-    if (port != 0) args.push_back("--grpc_port=" + std::to_string(port));
-    ASSERT_TRUE((*sim_)->Start("sitenav-sim", args).ok()) << (*sim_)->Stderr();
+    const absl::Status started = stack_->StartSim(port);
+    ASSERT_TRUE(started.ok()) << started;
   }
 
-  void SetUp() override {
-    data_dir_ = fs::path(::testing::TempDir()) /
-                ("orchestrator_" + std::to_string(::getpid()) + "_" +
-                 ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(data_dir_);
-  }
+  void SetUp() override { data_dir_ = FreshTestDataDir("orchestrator"); }
   void TearDown() override {
     server_.reset();
     service_.reset();
@@ -78,14 +56,8 @@ class OrchestratorServiceTest : public ::testing::Test {
   void StartService(int max_parallel = 2) {
     server_.reset();
     service_.reset();
-    OrchestratorServiceOptions options;
-    options.data_dir = data_dir_;
-    options.max_parallel_episodes = max_parallel;
-    options.peers = {{"bim", bim_->grpc_address()}, {"sim", (*sim_)->grpc_address()}};
-    options.call_timeout = absl::Seconds(20);
-    options.peer_wait = absl::Seconds(5);
     registry_ = std::make_shared<prometheus::Registry>();
-    service_ = std::make_unique<OrchestratorServiceImpl>(options, registry_.get());
+    service_ = std::make_unique<OrchestratorServiceImpl>(stack_->ServiceOptions(data_dir_, max_parallel), registry_.get());
     ASSERT_TRUE(service_->Open().ok());
     server_ = std::make_unique<InProcessServer>(std::vector<grpc::Service*>{service_.get()});
     stub_ = v1::OrchestratorService::NewStub(server_->channel());
@@ -95,12 +67,7 @@ class OrchestratorServiceTest : public ::testing::Test {
                                              const std::string& to = "H205") {
     v1::CreateEpisodeRequest request;
     request.set_episode_id(id);
-    v1::EpisodeSpec* spec = request.mutable_spec();
-    spec->set_task(v1::TASK_KIND_INSPECTION_ROUTE);
-    spec->set_building_id(*building_id_);
-    spec->set_start_code(from);
-    spec->set_target_code(to);
-    spec->set_seed(11);
+    *request.mutable_spec() = InspectionSpec(stack_->building_id(), from, to);
     request.mutable_agent()->set_kind(v1::AGENT_KIND_EXPERT);
     return request;
   }
@@ -111,7 +78,7 @@ class OrchestratorServiceTest : public ::testing::Test {
     request.set_episode_id(id);
     v1::EpisodeSpec* spec = request.mutable_spec();
     spec->set_task(v1::TASK_KIND_OBJECT_NAV);
-    spec->set_building_id(*building_id_);
+    spec->set_building_id(stack_->building_id());
     spec->mutable_start_position()->set_x_m(4.0);
     spec->mutable_start_position()->set_y_m(7.5);
     v1::EpisodeGoal* goal = spec->add_goals();
@@ -173,9 +140,7 @@ class OrchestratorServiceTest : public ::testing::Test {
     return response.episode();
   }
 
-  static ServiceProcess* bim_;
-  static std::unique_ptr<ServiceProcess>* sim_;
-  static std::string* building_id_;
+  static TestStack* stack_;
   fs::path data_dir_;
   std::shared_ptr<prometheus::Registry> registry_;
   std::unique_ptr<OrchestratorServiceImpl> service_;
@@ -183,9 +148,7 @@ class OrchestratorServiceTest : public ::testing::Test {
   std::unique_ptr<v1::OrchestratorService::Stub> stub_;
 };
 
-ServiceProcess* OrchestratorServiceTest::bim_ = nullptr;
-std::unique_ptr<ServiceProcess>* OrchestratorServiceTest::sim_ = nullptr;
-std::string* OrchestratorServiceTest::building_id_ = nullptr;
+TestStack* OrchestratorServiceTest::stack_ = nullptr;
 
 TEST_F(OrchestratorServiceTest, InspectionRunsToCompletionWithGapFreeReplayableEvents) {
   StartService();
@@ -501,10 +464,10 @@ TEST_F(OrchestratorServiceTest, RecordedEpisodeExportsAsASeed004Dataset) {
 TEST_F(OrchestratorServiceTest, KilledSimulatorFailsTheEpisodeAndTheNextSucceeds) {
   StartService();
   ASSERT_TRUE(Create(Inspection("killed")).ok());
-  const int port = (*sim_)->grpc_port();
+  const int port = stack_->sim().grpc_port();
   const absl::Time start = absl::Now();
   const auto events = Watch("killed", 0, false, [&](const v1::EpisodeEvent& e) {
-    if (e.has_step() && e.step().step_index() == 10) (*sim_)->Signal(SIGKILL);
+    if (e.has_step() && e.step().step_index() == 10) stack_->sim().Signal(SIGKILL);
   });
   EXPECT_LT(absl::Now() - start, absl::Seconds(90)) << "a dead simulator must not hold the episode";
   ASSERT_TRUE(events.back().has_finished());
@@ -513,7 +476,7 @@ TEST_F(OrchestratorServiceTest, KilledSimulatorFailsTheEpisodeAndTheNextSucceeds
   EXPECT_EQ(error.service(), "sim") << error.message();
   EXPECT_EQ(error.reason(), v1::EPISODE_ERROR_REASON_DOWNSTREAM_UNAVAILABLE) << error.message();
 
-  (*sim_)->WaitForExit(absl::Seconds(5));
+  stack_->sim().WaitForExit(absl::Seconds(5));
   StartSim(port);
   ASSERT_TRUE(Create(Inspection("after")).ok());
   const auto after = Watch("after");

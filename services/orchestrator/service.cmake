@@ -30,7 +30,8 @@ if(SITENAV_BUILD_TESTS)
                DEPS sitenav_orchestrator_top_down_map sitenav_image_proto opencv_core)
   # The service over gRPC with real sitenav-bim and sitenav-sim processes.
   sitenav_test(orchestrator_service_test SOURCES orchestrator_service_test.cc
-               DEPS sitenav_orchestrator_service sitenav_test_support sitenav_bim_client sitenav_common sitenav_image_proto opencv_core prometheus-cpp::core
+               DEPS sitenav_orchestrator_service sitenav_orchestrator_sample_building_testing sitenav_test_support sitenav_common
+                    sitenav_image_proto opencv_core prometheus-cpp::core
                TIMEOUT 300)
   target_compile_definitions(orchestrator_service_test PRIVATE
                              SITENAV_SAMPLE_BUILDING="${PROJECT_SOURCE_DIR}/sim/scenes/sample_building.ifc")

@@ -44,32 +44,18 @@ TEST(MakePolicyTest, TheVlmAgentRunsObjectSearch) {
 class VlmObjectSearchTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    absl::StatusOr<std::string> building_id = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building_id.ok()) << building_id.status();
-    building_id_ = new std::string(*building_id);
-    sim_ = new ServiceProcess();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {"--bim_addr=" + bim_->grpc_address()}).ok()) << sim_->Stderr();
-    mapping_ = new ServiceProcess();
-    ASSERT_TRUE(mapping_->Start("sitenav-mapping").ok()) << mapping_->Stderr();
-    vlm_ = new ServiceProcess();
-    ASSERT_TRUE(vlm_->Start("sitenav-vlm").ok()) << vlm_->Stderr();
+    stack_ = new TestStack();
+    const absl::Status started =
+        stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true, .mapping = true, .vlm = true});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete vlm_;
-    delete mapping_;
-    delete sim_;
-    delete bim_;
-    delete building_id_;
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
+  // The stack's services with `vlm` as the VLM proxy (none: without one).
   static Downstream Services(const ServiceProcess* vlm) {
-    Downstream d;
-    d.bim = v1::BimService::NewStub(ChannelTo(*bim_));
-    d.sim = v1::SimService::NewStub(ChannelTo(*sim_));
-    d.mapping = v1::MappingService::NewStub(ChannelTo(*mapping_));
+    Downstream d = stack_->Services();
+    d.vlm = nullptr;
     if (vlm != nullptr) d.vlm = v1::VlmService::NewStub(ChannelTo(*vlm));
-    d.call_timeout = absl::Seconds(20);
     return d;
   }
 
@@ -78,7 +64,7 @@ class VlmObjectSearchTest : public ::testing::Test {
   static v1::EpisodeSpec CylinderAhead() {
     v1::EpisodeSpec spec;
     spec.set_task(v1::TASK_KIND_OBJECT_NAV);
-    spec.set_building_id(*building_id_);
+    spec.set_building_id(stack_->building_id());
     spec.mutable_start_position()->set_x_m(4.0);
     spec.mutable_start_position()->set_y_m(7.5);
     spec.mutable_start_rotation()->set_w(1.0);
@@ -131,18 +117,13 @@ class VlmObjectSearchTest : public ::testing::Test {
     return out;
   }
 
-  static ServiceProcess *bim_, *sim_, *mapping_, *vlm_;
-  static std::string* building_id_;
+  static TestStack* stack_;
 };
 
-ServiceProcess* VlmObjectSearchTest::bim_ = nullptr;
-ServiceProcess* VlmObjectSearchTest::sim_ = nullptr;
-ServiceProcess* VlmObjectSearchTest::mapping_ = nullptr;
-ServiceProcess* VlmObjectSearchTest::vlm_ = nullptr;
-std::string* VlmObjectSearchTest::building_id_ = nullptr;
+TestStack* VlmObjectSearchTest::stack_ = nullptr;
 
 TEST_F(VlmObjectSearchTest, TheVlmDetectorFindsTheTargetAndTheEpisodeSucceeds) {
-  const Run run = RunVlmAgent("vlm-objnav-1", vlm_);
+  const Run run = RunVlmAgent("vlm-objnav-1", &stack_->vlm());
   ASSERT_EQ(run.state, v1::EPISODE_STATE_COMPLETED) << run.result.error().message();
   const v1::EpisodeMetrics& m = run.result.metrics();
   EXPECT_TRUE(m.success()) << v1::FailureMode_Name(run.result.failure_mode()) << " after " << m.steps() << " steps, "
@@ -153,7 +134,7 @@ TEST_F(VlmObjectSearchTest, TheVlmDetectorFindsTheTargetAndTheEpisodeSucceeds) {
   bool detected = false;
   for (const v1::EpisodeStep& s : run.steps) detected = detected || s.target_detected();
   EXPECT_TRUE(detected);
-  const std::vector<v1::VlmCallInfo> calls = DetectCalls(*vlm_, "vlm-objnav-1");
+  const std::vector<v1::VlmCallInfo> calls = DetectCalls(stack_->vlm(), "vlm-objnav-1");
   ASSERT_FALSE(calls.empty()) << "the detector is the proxy's DetectTarget";
   for (const v1::VlmCallInfo& c : calls) EXPECT_EQ(c.backend_kind(), v1::VLM_BACKEND_KIND_BASELINE);
   // Every frame is asked (the initial render and each step but the last STOP), plus ScoreRelevance once.
@@ -186,7 +167,7 @@ TEST_F(VlmObjectSearchTest, TheSameEpisodeRunsWithEveryAgent) {
   for (const v1::AgentKind kind :
        {v1::AGENT_KIND_EXPERT, v1::AGENT_KIND_FRONTIER, v1::AGENT_KIND_VALUE_MAP, v1::AGENT_KIND_VLM}) {
     SCOPED_TRACE(v1::AgentKind_Name(kind));
-    const Run run = RunAgent(kind, "every-" + std::to_string(static_cast<int>(kind)), vlm_);
+    const Run run = RunAgent(kind, "every-" + std::to_string(static_cast<int>(kind)), &stack_->vlm());
     ASSERT_EQ(run.state, v1::EPISODE_STATE_COMPLETED) << run.result.error().message();
     EXPECT_TRUE(run.result.metrics().success()) << run.result.metrics().distance_to_goal_m() << " m from the goal";
     EXPECT_EQ(run.result.metrics().vlm_calls() > 0, kind == v1::AGENT_KIND_VLM || kind == v1::AGENT_KIND_VALUE_MAP)

@@ -4,10 +4,10 @@
 target_sources(sitenav_orchestrator_runner PRIVATE route_stage.cc vlm_policy.cc)
 
 if(SITENAV_BUILD_TESTS)
-  # A running sitenav-bim with the sample building, for the episode tests.
+  # A running sitenav-bim with the sample building and the peers an episode needs, for the episode tests.
   sitenav_library(sitenav_orchestrator_sample_building_testing SOURCES sample_building_testing.cc
-                  DEPS sitenav_test_support sitenav_proto gRPC::grpc++ absl::statusor
-                  PRIVATE_DEPS sitenav_bim_client sitenav_common)
+                  DEPS sitenav_test_support sitenav_proto gRPC::grpc++ absl::statusor absl::time
+                  PRIVATE_DEPS sitenav_orchestrator_runner sitenav_orchestrator_service sitenav_bim_client sitenav_common GTest::gtest)
   # Route planning and inspection episodes against the real sitenav-bim, sitenav-planner, sitenav-sim,
   # sitenav-vlm and sitenav-trigger binaries, and a misbehaving endpoint behind sitenav-vlm.
   sitenav_test(orchestrator_vlm_policy_test SOURCES vlm_policy_test.cc

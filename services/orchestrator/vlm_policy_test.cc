@@ -24,52 +24,36 @@ using sitenav::testing::FakeOpenAiServer;
 using sitenav::testing::FakeReply;
 using sitenav::testing::ServiceProcess;
 
-std::shared_ptr<grpc::Channel> Channel(const ServiceProcess& process) { return ChannelTo(process); }
-
 class VlmPolicyTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    bim_ = new ServiceProcess();
-    auto building = StartBimWithSampleBuilding(*bim_, SITENAV_SAMPLE_BUILDING);
-    ASSERT_TRUE(building.ok()) << building.status();
-    building_id_ = new std::string(*building);
-    const std::string bim = "--bim_addr=" + bim_->grpc_address();
-    sim_ = new ServiceProcess();
-    ASSERT_TRUE(sim_->Start("sitenav-sim", {bim}).ok()) << sim_->Stderr();
-    vlm_ = new ServiceProcess();
-    ASSERT_TRUE(vlm_->Start("sitenav-vlm").ok()) << vlm_->Stderr();
-    trigger_ = new ServiceProcess();
-    ASSERT_TRUE(trigger_->Start("sitenav-trigger", {"--vlm_addr=" + vlm_->grpc_address()}).ok()) << trigger_->Stderr();
+    stack_ = new TestStack();
+    const absl::Status started = stack_->Start(SITENAV_SAMPLE_BUILDING, {.sim = true, .vlm = true, .trigger = true});
+    ASSERT_TRUE(started.ok()) << started;
   }
-  static void TearDownTestSuite() {
-    delete trigger_;
-    delete vlm_;
-    delete sim_;
-    delete bim_;
-    delete building_id_;
-  }
+  static void TearDownTestSuite() { delete stack_; }
 
   void SetUp() override {
     planner_ = std::make_unique<ServiceProcess>();
-    ASSERT_TRUE(planner_->Start("sitenav-planner", {"--bim_addr=" + bim_->grpc_address(),
-                                                    "--vlm_addr=" + vlm_->grpc_address()})
+    ASSERT_TRUE(planner_->Start("sitenav-planner", {"--bim_addr=" + stack_->bim().grpc_address(),
+                                                    "--vlm_addr=" + stack_->vlm().grpc_address()})
                     .ok())
         << planner_->Stderr();
   }
 
+  // The stack's services with this test's planner and `vlm` as the VLM proxy; without the trigger service
+  // unless a test adds it.
   Downstream Services(const ServiceProcess& vlm) const {
-    Downstream d;
-    d.bim = v1::BimService::NewStub(Channel(*bim_));
-    d.sim = v1::SimService::NewStub(Channel(*sim_));
-    d.planner = v1::PlannerService::NewStub(Channel(*planner_));
-    d.vlm = v1::VlmService::NewStub(Channel(vlm));
-    d.call_timeout = absl::Seconds(20);
+    Downstream d = stack_->Services();
+    d.trigger = nullptr;
+    d.planner = v1::PlannerService::NewStub(ChannelTo(*planner_));
+    d.vlm = v1::VlmService::NewStub(ChannelTo(vlm));
     return d;
   }
-  Downstream Services() const { return Services(*vlm_); }
+  Downstream Services() const { return Services(stack_->vlm()); }
 
   static v1::EpisodeSpec Inspection(const std::string& from, const std::string& to) {
-    return InspectionSpec(*building_id_, from, to);
+    return InspectionSpec(stack_->building_id(), from, to);
   }
 
   static v1::AgentSpec Vlm() {
@@ -100,19 +84,11 @@ class VlmPolicyTest : public ::testing::Test {
     return run;
   }
 
-  static ServiceProcess* bim_;
-  static ServiceProcess* sim_;
-  static ServiceProcess* vlm_;
-  static ServiceProcess* trigger_;
-  static std::string* building_id_;
+  static TestStack* stack_;
   std::unique_ptr<ServiceProcess> planner_;
 };
 
-ServiceProcess* VlmPolicyTest::bim_ = nullptr;
-ServiceProcess* VlmPolicyTest::sim_ = nullptr;
-ServiceProcess* VlmPolicyTest::vlm_ = nullptr;
-ServiceProcess* VlmPolicyTest::trigger_ = nullptr;
-std::string* VlmPolicyTest::building_id_ = nullptr;
+TestStack* VlmPolicyTest::stack_ = nullptr;
 
 TEST_F(VlmPolicyTest, RouteStageFillsThePlanAndAnnouncesIt) {
   v1::EpisodeResult result;
@@ -205,7 +181,7 @@ TEST_F(VlmPolicyTest, BaselineSucceedsOnSameFloorRoutesThroughDoors) {
 
 TEST_F(VlmPolicyTest, TriggerServiceDecidesWhenToAsk) {
   Downstream services = Services();
-  services.trigger = v1::TriggerService::NewStub(Channel(*trigger_));
+  services.trigger = v1::TriggerService::NewStub(ChannelTo(stack_->trigger()));
   const Run run = RunEpisode(services, "vlm-2", Inspection("H101", "R110"), Vlm());
   ASSERT_EQ(run.state, v1::EPISODE_STATE_COMPLETED) << run.result.error().message();
   EXPECT_TRUE(run.result.metrics().success()) << run.result.metrics().distance_to_goal_m();
