@@ -133,6 +133,14 @@ int ServiceRuntime::Run(std::function<absl::Status()> warm_up) {
   if (grpc_port < 0) grpc_port = spec_->grpc_port;
   int metrics_port = absl::GetFlag(FLAGS_metrics_port);
   if (metrics_port < 0) metrics_port = spec_->metrics_port;
+  // gRPC would take 127.0.0.1:66056 and listen on another port (the number wraps): refuse instead.
+  for (const auto& [flag, port] : {std::pair{"--grpc_port", absl::GetFlag(FLAGS_grpc_port)},
+                                   std::pair{"--metrics_port", absl::GetFlag(FLAGS_metrics_port)}}) {
+    if (port < -1 || port > 65535) {
+      log::Error("bad flag", {{"flag", flag}, {"value", port}, {"error", "not a TCP port: -1, 0 or 1-65535"}});
+      return 2;
+    }
+  }
 
   std::vector<std::string> names;
   for (const auto& [service, name] : state_->services) names.push_back(name);

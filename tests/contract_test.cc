@@ -376,6 +376,22 @@ TEST_P(ContractTest, IdleSigtermExitsZeroQuickly) {
   EXPECT_LT(std::chrono::steady_clock::now() - signalled, std::chrono::seconds(2)) << process_->Stderr();
 }
 
+TEST_P(ContractTest, PortOutsideTheTcpRangeIsRefusedAtStartUp) {
+  if (!process_) GTEST_SKIP() << "target mode: start-up flags are checked on own processes only";
+  for (const char* flag : {"--grpc_port", "--metrics_port"}) {
+    SCOPED_TRACE(flag);
+    ServiceProcess bad;
+    // A port number past 65535 once wrapped around to another port and the service ran there.
+    const absl::Status started = bad.Start(GetParam().binary, {std::string(flag) + "=70000"}, absl::Seconds(5));
+    EXPECT_FALSE(started.ok()) << "started on " << bad.grpc_port();
+    const std::optional<int> code = bad.WaitForExit(absl::Seconds(5));
+    ASSERT_TRUE(code.has_value()) << "still running with " << flag << "=70000";
+    EXPECT_EQ(*code, 2) << bad.Stderr();
+    EXPECT_NE(bad.Stderr().find(flag), std::string::npos) << bad.Stderr();
+    EXPECT_NE(bad.Stderr().find("70000"), std::string::npos) << bad.Stderr();
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Services, ContractTest, ::testing::ValuesIn(kServices),
                          [](const ::testing::TestParamInfo<ServiceSpec>& info) { return std::string(info.param.name); });
 
