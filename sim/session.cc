@@ -496,7 +496,7 @@ absl::Status SessionRegistry::Add(std::shared_ptr<SimSession> session) {
   if (sessions_.count(id)) return absl::AlreadyExistsError(absl::StrCat("session_id: session '", id, "' exists"));
   if (sessions_.size() >= max_sessions_) {
     return absl::ResourceExhaustedError(
-        absl::StrCat("the simulator holds its maximum of ", max_sessions_, " sessions; delete one first"));
+        absl::StrCat("the simulator holds its maximum of ", max_sessions_, " sessions (--max_sim_sessions); delete one first"));
   }
   sessions_.emplace(id, std::move(session));
   return absl::OkStatus();

@@ -22,7 +22,7 @@
 #include "sim/session.h"
 #include "sim/world_library.h"
 
-ABSL_FLAG(int, max_sessions, 16, "Simulation sessions open at once; more are refused with RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, max_sim_sessions, 16, "Simulation sessions open at once; more are refused with RESOURCE_EXHAUSTED");
 ABSL_FLAG(int, render_threads, 1, "Threads of each camera render");
 
 namespace sitenav::sim {
@@ -317,7 +317,7 @@ absl::Status CheckSnapDistance(bool has, double value, const char* field) {
 SimServiceOptions SimServiceOptions::FromFlags() {
   SimServiceOptions options;
   options.data_dir = DataDir("sim");
-  options.max_sessions = absl::GetFlag(FLAGS_max_sessions);
+  options.max_sessions = absl::GetFlag(FLAGS_max_sim_sessions);
   options.render_threads = absl::GetFlag(FLAGS_render_threads);
   return options;
 }

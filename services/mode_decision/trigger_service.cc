@@ -17,7 +17,7 @@
 #include "prometheus/registry.h"
 #include "services/mode_decision/trigger_session.h"
 
-ABSL_FLAG(int, max_sessions, 64, "Trigger sessions open at once; more are refused with RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, max_trigger_sessions, 64, "Trigger sessions open at once; more are refused with RESOURCE_EXHAUSTED");
 
 namespace sitenav::trigger {
 
@@ -106,7 +106,7 @@ grpc::Status OnSession(const TriggerSessionRegistry& sessions, const Request& re
 
 TriggerServiceOptions TriggerServiceOptions::FromFlags() {
   TriggerServiceOptions options;
-  options.max_sessions = std::max(1, absl::GetFlag(FLAGS_max_sessions));
+  options.max_sessions = std::max(1, absl::GetFlag(FLAGS_max_trigger_sessions));
   return options;
 }
 

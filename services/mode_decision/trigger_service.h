@@ -7,7 +7,7 @@
 //                              std::make_unique<VlmTraversabilityJudge>(*vlm), &runtime.metrics());
 //   runtime.AddService(&service);
 //
-// Sessions live in memory, at most --max_sessions at once (RESOURCE_EXHAUSTED beyond). An unreachable VLM
+// Sessions live in memory, at most --max_trigger_sessions at once (RESOURCE_EXHAUSTED beyond). An unreachable VLM
 // proxy is not an error of this service: the decision is AIR with source VLM_FAILURE. Metrics:
 //   sitenav_trigger_sessions                              open sessions
 //   sitenav_trigger_decisions_total{source}               trajectory decisions by ModeDecisionSource
@@ -36,7 +36,7 @@ struct TriggerServiceOptions {
   // Sessions open at once; more are refused with RESOURCE_EXHAUSTED.
   int max_sessions = 64;
 
-  // --max_sessions.
+  // --max_trigger_sessions.
   static TriggerServiceOptions FromFlags();
 };
 

@@ -408,7 +408,7 @@ absl::StatusOr<std::shared_ptr<TriggerSession>> TriggerSessionRegistry::CreateOr
   }
   if (sessions_.size() >= max_sessions_) {
     return absl::ResourceExhaustedError(
-        absl::StrCat(sessions_.size(), " trigger sessions are open, the most allowed (--max_sessions); delete one"));
+        absl::StrCat(sessions_.size(), " trigger sessions are open, the most allowed (--max_trigger_sessions); delete one"));
   }
   std::shared_ptr<TriggerSession> session(std::move(created));
   sessions_.emplace(id, session);
