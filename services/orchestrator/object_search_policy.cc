@@ -142,7 +142,7 @@ class ObjectSearchPolicy final : public Policy {
     request.set_include_ground_truth(true);
     v1::RenderResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("sim", "Render", *episode.services().sim, &v1::SimService::StubInterface::Render,
-                                 request, &response, episode.services().call_timeout));
+                                         request, &response, episode.services().call_timeout));
     return Observe(episode, response.observation(), response.ground_truth());
   }
 
@@ -167,8 +167,8 @@ class ObjectSearchPolicy final : public Policy {
     request.set_session_id(episode.episode_id());
     v1::GetSimSessionResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("sim", "GetSimSession", *episode.services().sim,
-                                 &v1::SimService::StubInterface::GetSimSession, request, &response,
-                                 episode.services().call_timeout));
+                                         &v1::SimService::StubInterface::GetSimSession, request, &response,
+                                         episode.services().call_timeout));
     for (const v1::SemanticClass& c : response.session().world().classes()) {
       if (c.is_object_category()) object_categories_.push_back(c.name());
     }
@@ -207,8 +207,8 @@ class ObjectSearchPolicy final : public Policy {
       list.set_session_id(episode.episode_id());
       v1::ListObjectInstancesResponse instances;
       SITENAV_RETURN_IF_ERROR(episode.Call("sim", "ListObjectInstances", *episode.services().sim,
-                                   &v1::SimService::StubInterface::ListObjectInstances, list, &instances,
-                                   episode.services().call_timeout));
+                                           &v1::SimService::StubInterface::ListObjectInstances, list, &instances,
+                                           episode.services().call_timeout));
       for (const v1::ObjectInstance& i : instances.instances()) {
         if (i.openable() && !i.is_open()) closed_.insert(i.instance_id());
       }
@@ -226,8 +226,8 @@ class ObjectSearchPolicy final : public Policy {
       options->set_step_index(episode.steps_done());
       v1::DetectTargetResponse response;
       SITENAV_RETURN_IF_ERROR(episode.Call("vlm", "DetectTarget", *episode.services().vlm,
-                                   &v1::VlmService::StubInterface::DetectTarget, request, &response,
-                                   episode.services().vlm_timeout));
+                                           &v1::VlmService::StubInterface::DetectTarget, request, &response,
+                                           episode.services().vlm_timeout));
       episode.RecordVlmCall(response.call());
       return response;
     };
@@ -249,8 +249,8 @@ class ObjectSearchPolicy final : public Policy {
     *request.mutable_config() = agent_.exploration().map();
     v1::CreateMapSessionResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "CreateMapSession", *episode.services().mapping,
-                                 &v1::MappingService::StubInterface::CreateMapSession, request, &response,
-                                 episode.services().call_timeout));
+                                         &v1::MappingService::StubInterface::CreateMapSession, request, &response,
+                                         episode.services().call_timeout));
     mapping_ = episode.services().mapping;
     map_id_ = episode.episode_id();
     map_timeout_ = episode.services().call_timeout;
@@ -405,8 +405,8 @@ class ObjectSearchPolicy final : public Policy {
     request.set_prompt(v1::RELEVANCE_PROMPT_SCENE_TARGET);
     v1::ScoreRelevanceResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("vlm", "ScoreRelevance", *episode.services().vlm,
-                                 &v1::VlmService::StubInterface::ScoreRelevance, request, &response,
-                                 episode.services().vlm_timeout));
+                                         &v1::VlmService::StubInterface::ScoreRelevance, request, &response,
+                                         episode.services().vlm_timeout));
     episode.RecordVlmCall(response.call());
     if (response.call().backend_kind() == v1::VLM_BACKEND_KIND_BASELINE) {
       // No image-text model behind the proxy: it would answer 0 every time. Stop asking and rendering RGB.
@@ -631,8 +631,8 @@ class ObjectSearchPolicy final : public Policy {
     *request.mutable_fusion() = agent_.exploration().fusion();
     v1::GetFrontiersResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "GetFrontiers", *episode.services().mapping,
-                                 &v1::MappingService::StubInterface::GetFrontiers, request, &response,
-                                 episode.services().call_timeout));
+                                         &v1::MappingService::StubInterface::GetFrontiers, request, &response,
+                                         episode.services().call_timeout));
     frontier_count_ = static_cast<uint32_t>(response.frontiers_size());
     episode.pending_step()->set_frontier_count(frontier_count_);
     std::vector<Waypoint> out;
@@ -667,8 +667,8 @@ class ObjectSearchPolicy final : public Policy {
     *request.mutable_fusion() = agent_.exploration().fusion();
     v1::GetValueMapResponse response;
     SITENAV_RETURN_IF_ERROR(episode.Call("mapping", "GetValueMap", *episode.services().mapping,
-                                 &v1::MappingService::StubInterface::GetValueMap, request, &response,
-                                 episode.services().call_timeout));
+                                         &v1::MappingService::StubInterface::GetValueMap, request, &response,
+                                         episode.services().call_timeout));
     double best = 0.0;
     for (const float v : response.values().values()) {
       if (std::isfinite(v)) best = std::max(best, static_cast<double>(v));
