@@ -98,7 +98,6 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
   // (objects cover spans of pixels) rather than pixel by pixel. Instance ids are dense (1 .. instances of
   // the mesh and its objects): a table indexed by id, grown as ids appear.
   const int w = images.width_px, h = images.height_px;
-  constexpr float kNone = std::numeric_limits<float>::infinity();
   constexpr uint32_t kInfinityBits = 0x7f800000u;  // +infinity: above every positive finite float
   std::vector<VisibleInstance> table;
   for (int y = 0; y < h; ++y) {
@@ -119,8 +118,9 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
           std::memcpy(&bits, &depth[i], sizeof bits);
           nearest_key = std::min(nearest_key, bits - 1u);
         }
-        float nearest = kNone;
-        if (nearest_key < kInfinityBits - 1u) {
+        const bool has_depth = nearest_key < kInfinityBits - 1u;
+        float nearest = 0.0f;
+        if (has_depth) {
           const uint32_t bits = nearest_key + 1u;
           std::memcpy(&nearest, &bits, sizeof nearest);
         }
@@ -134,7 +134,7 @@ std::vector<VisibleInstance> VisibleInstances(const RenderTargets& images) {
           v.y_max = y + 1;
         }
         v.pixel_count += static_cast<uint32_t>(end - x);
-        if (nearest != kNone && (v.min_depth_m == 0.0f || nearest < v.min_depth_m)) v.min_depth_m = nearest;
+        if (has_depth && (v.min_depth_m == 0.0f || nearest < v.min_depth_m)) v.min_depth_m = nearest;
       }
       x = end;
     }
